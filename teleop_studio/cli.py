@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -33,16 +34,34 @@ class BenchSimCommand:
 
 
 @dataclass(frozen=True)
+class BenchLoopCommand:
+    """Control-loop rate and input-to-command latency per retargeter, alone and inside `serve` with a client."""
+
+    json: Path | None = None
+    retargeters: tuple[str, ...] = ("ik",)
+    duration_s: float = 5.0
+    console_clients: tuple[Literal["none", "wire", "chromium"], ...] = ("wire",)
+    quick: bool = False
+
+
+from teleop_studio.serve import ServeConfig  # noqa: E402  (a config dataclass; cheap to import)
+
+
+@dataclass(frozen=True)
 class BenchHelp:
-    """Benchmarks: `teleop-studio bench sim --json FILE` (more arrive with later issues)."""
+    """Benchmarks: `teleop-studio bench {sim,loop} --json FILE`."""
 
 
-COMMANDS: dict[str, type] = {"demo": DemoCommand, "bench": BenchHelp}
-BENCHES: dict[str, type] = {"sim": BenchSimCommand}
+COMMANDS: dict[str, Callable[..., object]] = {"serve": ServeConfig, "demo": DemoCommand, "bench": BenchHelp}
+BENCHES: dict[str, Callable[..., object]] = {"sim": BenchSimCommand, "loop": BenchLoopCommand}
 
 
 def run(cmd: object) -> None:
-    if isinstance(cmd, DemoCommand):
+    if isinstance(cmd, ServeConfig):
+        from teleop_studio.serve import serve
+
+        serve(cmd)
+    elif isinstance(cmd, DemoCommand):
         from teleop_studio.demo import main_demo
 
         if not main_demo(cmd.out, cmd.json, cmd.sensors).success:
@@ -51,6 +70,10 @@ def run(cmd: object) -> None:
         from teleop_studio.bench.sim import main_bench_sim
 
         main_bench_sim(cmd)
+    elif isinstance(cmd, BenchLoopCommand):
+        from teleop_studio.bench.loop_cli import main_bench_loop
+
+        main_bench_loop(cmd)
     else:  # pragma: no cover - only the registered types reach here
         raise TeleopError(f"unknown command {cmd!r}; choose one of {sorted(COMMANDS)}")
 

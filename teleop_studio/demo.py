@@ -32,7 +32,10 @@ def run_demo(out_dir: Path, with_sensors: bool = True) -> DemoResult:
         start = time.perf_counter()
         for index in run_waypoints(world, pick_place_waypoints(world)):
             status = scorer.update()
-            print(f"  waypoint {index}: t={status.elapsed_s:5.2f} s lifted={status.lifted} held={status.held} in_zone={status.in_zone}")
+            print(
+                f"  waypoint {index}: t={status.elapsed_s:5.2f} s "
+                f"lifted={status.lifted} held={status.held} in_zone={status.in_zone}"
+            )
         wall = time.perf_counter() - start
         final = scorer.update()
         images = _write_sensor_images(world, out_dir) if with_sensors else 0
@@ -69,7 +72,11 @@ def _write_sensor_images(world: SimWorld, out_dir: Path) -> int:
         cv2.imwrite(str(out_dir / "head_depth.png"), cv2.applyColorMap(scaled, cv2.COLORMAP_TURBO))
         written += 1
     if frame.head_cloud is not None:
-        np.savez_compressed(out_dir / "head_cloud.npz", points_base_m=frame.head_cloud.points_base_m, colors_rgb=frame.head_cloud.colors_rgb)
+        np.savez_compressed(
+            out_dir / "head_cloud.npz",
+            points_base_m=frame.head_cloud.points_base_m,
+            colors_rgb=frame.head_cloud.colors_rgb,
+        )
     return written
 
 

@@ -42,28 +42,35 @@ def matrix_from_quat_wxyz(quat_wxyz: np.ndarray) -> np.ndarray:
 
 
 def quat_wxyz_from_matrix(rot: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) rotation matrices -> (..., 4) unit wxyz quaternions with w >= 0."""
+    """(..., 3, 3) rotation matrices -> (..., 4) unit wxyz quaternions with w >= 0 (vectorized)."""
     rot = np.asarray(rot, dtype=np.float64)
     assert rot.shape[-2:] == (3, 3), rot.shape
-    flat = rot.reshape(-1, 3, 3)
-    out = np.empty((flat.shape[0], 4))
-    for i, m in enumerate(flat):
-        # Shepperd's method: pick the largest diagonal term for numerical stability.
-        tr = np.trace(m)
-        if tr > 0:
-            s = 2.0 * np.sqrt(tr + 1.0)
-            out[i] = (0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s)
-        elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-            s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-            out[i] = ((m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s)
-        elif m[1, 1] > m[2, 2]:
-            s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-            out[i] = ((m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s)
-        else:
-            s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-            out[i] = ((m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s)
-    out *= np.where(out[:, :1] < 0, -1.0, 1.0)
+    m = rot.reshape(-1, 3, 3)
+    m00, m11, m22 = m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]
+    # Four candidate (unnormalized) quaternions, one per largest component; pick the best conditioned one.
+    candidates = np.stack(
+        [
+            np.stack(
+                [1 + m00 + m11 + m22, m[:, 2, 1] - m[:, 1, 2], m[:, 0, 2] - m[:, 2, 0], m[:, 1, 0] - m[:, 0, 1]], -1
+            ),
+            np.stack(
+                [m[:, 2, 1] - m[:, 1, 2], 1 + m00 - m11 - m22, m[:, 0, 1] + m[:, 1, 0], m[:, 0, 2] + m[:, 2, 0]], -1
+            ),
+            np.stack(
+                [m[:, 0, 2] - m[:, 2, 0], m[:, 0, 1] + m[:, 1, 0], 1 - m00 + m11 - m22, m[:, 1, 2] + m[:, 2, 1]], -1
+            ),
+            np.stack(
+                [m[:, 1, 0] - m[:, 0, 1], m[:, 0, 2] + m[:, 2, 0], m[:, 1, 2] + m[:, 2, 1], 1 - m00 - m11 + m22], -1
+            ),
+        ],
+        axis=1,
+    )  # (N, 4 candidates, 4)
+    best = np.argmax(
+        np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], -1), -1
+    )
+    out = candidates[np.arange(len(m)), best]  # (N, 4)
     out /= np.linalg.norm(out, axis=-1, keepdims=True)
+    out *= np.where(out[:, :1] < 0, -1.0, 1.0)
     return out.reshape(rot.shape[:-2] + (4,))
 
 

@@ -103,4 +103,45 @@ class RobotState:
     """Measured state of the whole robot at one simulation instant."""
 
     sim_time_s: float
-    arms: dict[str, ArmState]
+    arms: dict[Literal["left", "right"], ArmState]
+
+
+OperatorSourceName = Literal["webxr", "replay", "gizmo", "scripted"]
+HAND_JOINT_COUNT = 25  # WebXR Hand Input order (wrist, thumb-metacarpal, ..., pinky-finger-tip)
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A rigid pose: position (3,) in metres and a unit quaternion (4,) wxyz."""
+
+    position_m: np.ndarray
+    quat_wxyz: np.ndarray
+
+
+@dataclass(frozen=True)
+class ControllerInput:
+    """One hand's input: the grip pose, the analogue buttons, the rest, optional tracked hand joints."""
+
+    grip: Pose  # controller grip space (or the wrist joint for tracked hands)
+    trigger: float  # 0..1; closes the gripper
+    squeeze: float  # 0..1; the deadman/clutch ("grip held")
+    buttons: tuple[bool, ...] = ()  # WebXR gamepad.buttons[i].pressed
+    axes: tuple[float, ...] = ()  # WebXR gamepad.axes
+    hand_joints: np.ndarray | None = None  # (25, 7): position xyz (m) + quaternion wxyz per joint
+
+
+@dataclass(frozen=True)
+class OperatorFrame:
+    """One timestamped sample of what the operator does; every source produces exactly this.
+
+    All poses are in the *operator frame*: the tracking space re-expressed ROS-style (x forward, y left,
+    z up, metres, right-handed), whatever the device's own convention. ``teleop_studio.operators.frames``
+    holds the one conversion per device convention.
+    """
+
+    t_s: float  # time.monotonic() when the sample was taken or received on this machine
+    sequence: int
+    source: OperatorSourceName
+    head: Pose
+    left: ControllerInput | None = None
+    right: ControllerInput | None = None

@@ -5,7 +5,13 @@ import pytest
 
 from teleop_studio.robot import arm_kinematics
 from teleop_studio.robot.ik import solve_ik
-from teleop_studio.sim.scenes import SCENES, angle_between_from_deg, kitchen_island_scene, make_scene, pick_and_place_scene
+from teleop_studio.sim.scenes import (
+    SCENES,
+    angle_between_from_deg,
+    kitchen_island_scene,
+    make_scene,
+    pick_and_place_scene,
+)
 from teleop_studio.sim.world import SimWorld
 
 
@@ -13,7 +19,16 @@ def test_kitchen_island_has_the_ten_study_objects_some_close_in_view():
     scene = kitchen_island_scene()
     names = {o.name for o in scene.objects} - {"island"}
     assert names == {
-        "lettuce", "tomato", "bowl", "bread", "apple", "mug", "water_bottle", "drill", "hammer", "first_aid_kit"
+        "lettuce",
+        "tomato",
+        "bowl",
+        "bread",
+        "apple",
+        "mug",
+        "water_bottle",
+        "drill",
+        "hammer",
+        "first_aid_kit",
     }
     eye = np.array(scene.viewer_eye_m)
     centres = [np.array(o.position_m) for o in scene.objects if o.name in names]

@@ -27,7 +27,7 @@ def _steps_per_s(world: SimWorld, n_steps: int, moving: bool) -> float:
     neutral = {s: world.description.arm(s).neutral_rad for s in ARM_SIDES}
     phase = np.arange(7) * 0.7
     start = time.perf_counter()
-    for i in range(n_steps):
+    for _ in range(n_steps):
         if moving:
             t = world.sim_time_s
             for side in ARM_SIDES:

@@ -12,7 +12,11 @@ from typing import Any
 
 
 def machine_info() -> dict[str, Any]:
-    return {"cpu_count": os.cpu_count() or 1, "python_version": platform.python_version(), "machine": platform.machine()}
+    return {
+        "cpu_count": os.cpu_count() or 1,
+        "python_version": platform.python_version(),
+        "machine": platform.machine(),
+    }
 
 
 def _fmt(value: Any) -> str:

@@ -1,6 +1,13 @@
 """Baxter's description (URDF, SRDF, limits) and kinematics."""
 
-from teleop_studio.robot.description import ARM_SIDES, ArmSide, ArmSpec, BaxterDescription, find_baxter_urdf, load_baxter
+from teleop_studio.robot.description import (
+    ARM_SIDES,
+    ArmSide,
+    ArmSpec,
+    BaxterDescription,
+    find_baxter_urdf,
+    load_baxter,
+)
 from teleop_studio.robot.interface import Robot
 from teleop_studio.robot.kinematics import ArmKinematics, TreeKinematics, arm_kinematics
 

@@ -108,7 +108,8 @@ def find_baxter_urdf(candidates: list[Path] | None = None) -> Path:
     )
 
 
-def _cache_dir() -> Path:
+def cache_dir() -> Path:
+    """Where generated files (absolute-path URDF, simplified meshes) are cached; $TELEOP_STUDIO_CACHE overrides."""
     root = os.environ.get("TELEOP_STUDIO_CACHE") or os.path.join(
         os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "teleop_studio"
     )
@@ -125,7 +126,7 @@ def _write_absolute_urdf(source: Path, mesh_package_root: Path) -> Path:
     text = source.read_text()
     text = text.replace(_PACKAGE_URI, str(mesh_package_root) + "/")
     digest = hashlib.sha1(text.encode()).hexdigest()[:12]
-    target = _cache_dir() / f"baxter_{digest}.urdf"
+    target = cache_dir() / f"baxter_{digest}.urdf"
     if not target.exists():
         tmp = target.with_suffix(f".{os.getpid()}.tmp")
         tmp.write_text(text)

@@ -52,7 +52,7 @@ def solve_ik(
     weights = np.array([1, 1, 1, rotation_weight, rotation_weight, rotation_weight])
     pos_err, rot_err = np.inf, np.inf
     it = 0
-    for it in range(1, max_iterations + 1):
+    for it in range(1, max_iterations + 1):  # noqa: B007 - the count is returned
         T = kin.forward(q)
         e = np.concatenate([T_base_goal[:3, 3] - T[:3, 3], _rotation_error(T[:3, :3], T_base_goal[:3, :3])])  # (6,)
         pos_err, rot_err = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))

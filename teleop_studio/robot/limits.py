@@ -19,7 +19,9 @@ def checked_joint_targets(spec: ArmSpec, q_target_rad: np.ndarray) -> np.ndarray
     """Return ``q_target_rad`` as a (7,) float array, or raise ``InvalidCommandError`` naming the problem."""
     q = np.asarray(q_target_rad, dtype=np.float64)
     if q.shape != (7,):
-        raise InvalidCommandError(f"{spec.side} arm needs 7 joint targets in {spec.joint_names} order, got shape {q.shape}")
+        raise InvalidCommandError(
+            f"{spec.side} arm needs 7 joint targets in {spec.joint_names} order, got shape {q.shape}"
+        )
     bad = ~np.isfinite(q)
     if bad.any():
         names = [n for n, b in zip(spec.joint_names, bad) if b]

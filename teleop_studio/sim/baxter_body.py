@@ -22,7 +22,9 @@ _FINGER_FORCE_N = 40.0
 class BaxterBody:
     """The simulated robot's joints and motors; it knows nothing of scenes or grasps."""
 
-    def __init__(self, client: BulletClient, description: BaxterDescription, base_position_m, self_collision: bool = True):
+    def __init__(
+        self, client: BulletClient, description: BaxterDescription, base_position_m, self_collision: bool = True
+    ):
         self.client = client
         self.description = description
         flags = client.URDF_USE_SELF_COLLISION if self_collision else 0
@@ -37,9 +39,7 @@ class BaxterBody:
         self.link_index[description.base_link] = -1
         self.movable_joints = tuple(info[1].decode() for info in infos if info[2] != client.JOINT_FIXED)
         self._arm_joint_ids = {s: [self.joint_index[j] for j in description.arm(s).joint_names] for s in ARM_SIDES}
-        self._effort = {
-            s: [infos[i][10] for i in self._arm_joint_ids[s]] for s in ARM_SIDES
-        }
+        self._effort = {s: [infos[i][10] for i in self._arm_joint_ids[s]] for s in ARM_SIDES}
         if self_collision:
             self._disable_srdf_pairs()
         self._tie_mimic_fingers()
@@ -51,7 +51,9 @@ class BaxterBody:
                 self.client.setCollisionFilterPair(self.body_id, self.body_id, ia, ib, enableCollision=0)
 
     def _tie_mimic_fingers(self) -> None:
-        self._finger_ids = {s: tuple(self.joint_index[j] for j in self.description.arm(s).finger_joints) for s in ARM_SIDES}
+        self._finger_ids = {
+            s: tuple(self.joint_index[j] for j in self.description.arm(s).finger_joints) for s in ARM_SIDES
+        }
         self.follow_mimic_fingers()
 
     def follow_mimic_fingers(self) -> None:
@@ -63,7 +65,11 @@ class BaxterBody:
         for driven, mimic in self._finger_ids.values():
             q_driven = self.client.getJointState(self.body_id, driven)[0]
             self.client.setJointMotorControl2(
-                self.body_id, mimic, self.client.POSITION_CONTROL, targetPosition=-q_driven, force=_FINGER_FORCE_N,
+                self.body_id,
+                mimic,
+                self.client.POSITION_CONTROL,
+                targetPosition=-q_driven,
+                force=_FINGER_FORCE_N,
                 positionGain=1.0,
             )
 
@@ -95,7 +101,12 @@ class BaxterBody:
         driven = self.joint_index[spec.finger_joints[0]]
         target = 0.0 if closed else spec.finger_open_m
         self.client.setJointMotorControl2(
-            self.body_id, driven, self.client.POSITION_CONTROL, targetPosition=target, force=_FINGER_FORCE_N, maxVelocity=0.1
+            self.body_id,
+            driven,
+            self.client.POSITION_CONTROL,
+            targetPosition=target,
+            force=_FINGER_FORCE_N,
+            maxVelocity=0.1,
         )
 
     def reset_gripper(self, side: ArmSide, closed: bool) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 from pybullet_utils.bullet_client import BulletClient
 
 from teleop_studio.geometry import xyzw_from_wxyz
@@ -29,8 +30,10 @@ def create_object(client: BulletClient, spec: ObjectSpec) -> int:
         baseCollisionShapeIndex=collision,
         baseVisualShapeIndex=visual,
         basePosition=list(spec.position_m),
-        baseOrientation=list(xyzw_from_wxyz(spec.quat_wxyz)),
+        baseOrientation=list(xyzw_from_wxyz(np.asarray(spec.quat_wxyz))),
     )
     if spec.collides:
-        client.changeDynamics(body, -1, lateralFriction=spec.lateral_friction, rollingFriction=1e-4, spinningFriction=1e-3)
+        client.changeDynamics(
+            body, -1, lateralFriction=spec.lateral_friction, rollingFriction=1e-4, spinningFriction=1e-3
+        )
     return body

@@ -39,7 +39,13 @@ class _Hold:
 class GraspAssist:
     """Per-arm grasp bookkeeping for a set of graspable bodies."""
 
-    def __init__(self, client: BulletClient, robot_id: int, finger_links: dict[ArmSide, tuple[int, int]], ee_links: dict[ArmSide, int]):
+    def __init__(
+        self,
+        client: BulletClient,
+        robot_id: int,
+        finger_links: dict[ArmSide, tuple[int, int]],
+        ee_links: dict[ArmSide, int],
+    ):
         self.client = client
         self.robot_id = robot_id
         self.finger_links = finger_links  # side -> (left finger tip link, right finger tip link)
@@ -88,7 +94,7 @@ class GraspAssist:
         offset = centre - mid
         along = float(offset @ axis)
         across = float(np.linalg.norm(offset - along * axis))
-        return abs(along) <= half_gap + _GAP_MARGIN_M and across <= _PAD_REACH_M
+        return bool(abs(along) <= half_gap + _GAP_MARGIN_M and across <= _PAD_REACH_M)
 
     def _touching(self, side: ArmSide, body: int) -> bool:
         return any(
@@ -106,9 +112,16 @@ class GraspAssist:
         # The constraint's child frame is the object's own frame; the parent frame is the object pose
         # expressed in the gripper frame, so attaching does not yank the object.
         cid = self.client.createConstraint(
-            self.robot_id, ee, body, -1, self.client.JOINT_FIXED, [0, 0, 0],
-            parentFramePosition=rel_pos, childFramePosition=[0, 0, 0],
-            parentFrameOrientation=rel_quat, childFrameOrientation=[0, 0, 0, 1],
+            self.robot_id,
+            ee,
+            body,
+            -1,
+            self.client.JOINT_FIXED,
+            [0, 0, 0],
+            parentFramePosition=rel_pos,
+            childFramePosition=[0, 0, 0],
+            parentFrameOrientation=rel_quat,
+            childFrameOrientation=[0, 0, 0, 1],
         )
         self.client.changeConstraint(cid, maxForce=_HOLD_FORCE_N)
         self._holds[side] = _Hold(name, cid)

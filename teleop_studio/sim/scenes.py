@@ -98,7 +98,9 @@ def pick_and_place_scene(box_xy_m: tuple[float, float] = PICK_BOX_A_XY_M, zone: 
 
 
 # The RIVR study's ten objects: (name, shape, size, rgba, xy on the island). Sizes are everyday ones.
-_KITCHEN_OBJECTS: tuple[tuple[str, str, tuple[float, ...], tuple[float, float, float, float], tuple[float, float]], ...] = (
+_KITCHEN_OBJECTS: tuple[
+    tuple[str, str, tuple[float, ...], tuple[float, float, float, float], tuple[float, float]], ...
+] = (
     ("lettuce", "sphere", (0.075,), (0.40, 0.75, 0.25, 1.0), (0.70, -0.40)),
     ("tomato", "sphere", (0.035,), (0.85, 0.12, 0.10, 1.0), (0.62, -0.24)),
     ("bowl", "cylinder", (0.09, 0.07), (0.92, 0.90, 0.85, 1.0), (0.80, -0.18)),
@@ -143,7 +145,9 @@ def kitchen_island_scene() -> SceneSpec:
 
 def reach_scene(goal_m: tuple[float, float, float] = (0.75, -0.25, 1.10)) -> SceneSpec:
     """Goal reaching (the RL seed): Baxter alone with a visual goal sphere that nothing collides with."""
-    goal = ObjectSpec(name="goal", shape="sphere", size_m=(0.025,), rgba=(0.1, 0.6, 0.95, 0.8), position_m=goal_m, collides=False)
+    goal = ObjectSpec(
+        name="goal", shape="sphere", size_m=(0.025,), rgba=(0.1, 0.6, 0.95, 0.8), position_m=goal_m, collides=False
+    )
     return SceneSpec(name="reach", base_position_m=(0.0, 0.0, BASE_HEIGHT_M), objects=(goal,), notes="goal reaching")
 
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from teleop_studio.robot.description import ArmSide
 from teleop_studio.robot.ik import solve_ik
 from teleop_studio.robot.kinematics import arm_kinematics
 from teleop_studio.sim.world import SimWorld
@@ -46,25 +47,25 @@ def pick_place_waypoints(world: SimWorld, release_height_m: float = 0.005) -> li
 def run_waypoints(
     world: SimWorld,
     waypoints: list[Waypoint],
-    side: str = "right",
+    side: ArmSide = "right",
     on_step: Callable[[SimWorld], None] | None = None,
 ) -> Iterator[int]:
-    """Drive one arm through the waypoints with straight joint-space ramps; yields each waypoint's index when reached."""
-    kin = arm_kinematics(side)  # type: ignore[arg-type]
+    """Drive one arm through the waypoints with joint-space ramps; yields each waypoint's index when reached."""
+    kin = arm_kinematics(side)
     R_tool = kin.forward(world.state().arms[side].q_rad)[:3, :3]  # keep the neutral (pointing-down) orientation
     T_base_world = np.linalg.inv(world.T_world_base)
     for index, wp in enumerate(waypoints):
         goal = np.eye(4)
         goal[:3, :3] = R_tool
         goal[:3, 3] = (T_base_world @ np.append(wp.position_world_m, 1.0))[:3]
-        q_start = world.arm_targets(side)  # type: ignore[arg-type]
+        q_start = world.arm_targets(side)
         q_goal = solve_ik(kin, goal, q_start).q_rad
         steps = max(1, int(round(wp.duration_s / world.time_step_s)))
-        world.set_gripper(side, wp.gripper_closed)  # type: ignore[arg-type]
+        world.set_gripper(side, wp.gripper_closed)
         for i in range(1, steps + 1):
             s = i / steps
             blend = s * s * (3 - 2 * s)  # smoothstep: no velocity jumps at the waypoints
-            world.set_arm_targets(side, q_start + (q_goal - q_start) * blend)  # type: ignore[arg-type]
+            world.set_arm_targets(side, q_start + (q_goal - q_start) * blend)
             world.step()
             if on_step is not None:
                 on_step(world)

@@ -15,6 +15,7 @@ with quiet_c_output():  # the import prints pybullet's build banner
     import pybullet
     from pybullet_utils.bullet_client import BulletClient
 
+from teleop_studio.errors import InvalidCommandError, SceneError
 from teleop_studio.geometry import transform_from_pos_quat_wxyz, wxyz_from_xyzw
 from teleop_studio.robot.description import ARM_SIDES, ArmSide, BaxterDescription, load_baxter
 from teleop_studio.robot.interface import Robot
@@ -23,7 +24,6 @@ from teleop_studio.sim.baxter_body import BaxterBody
 from teleop_studio.sim.bodies import create_object
 from teleop_studio.sim.grasp import GraspAssist
 from teleop_studio.sim.scenes import SceneSpec, make_scene
-from teleop_studio.errors import InvalidCommandError, SceneError
 from teleop_studio.types import ArmCommand, ArmState, RobotState, SensorSnapshot
 
 PHYSICS_RATE_HZ = 240.0
@@ -62,7 +62,10 @@ class SimWorld(Robot):
         self.grasp = GraspAssist(
             self.client,
             self.robot.body_id,
-            {s: (link[f"{prefix[s]}_gripper_l_finger_tip"], link[f"{prefix[s]}_gripper_r_finger_tip"]) for s in ARM_SIDES},
+            {
+                s: (link[f"{prefix[s]}_gripper_l_finger_tip"], link[f"{prefix[s]}_gripper_r_finger_tip"])
+                for s in ARM_SIDES
+            },
             {s: link[self.description.arm(s).ee_link] for s in ARM_SIDES},
         )
         self.T_world_base = transform_from_pos_quat_wxyz(np.array(self.scene.base_position_m), np.array([1.0, 0, 0, 0]))

@@ -1,0 +1,212 @@
+"""The operator console: a viser app that shows the live simulation and sends requests to the control loop.
+
+Threading: viser runs callbacks in its thread pool; they only call the loop's thread-safe ``request_*``
+methods or the gizmo source's locked setters. One console thread redraws at ``redraw_hz`` from the newest
+snapshot, sensor frame and loop status; it never touches the pybullet world, which the loop thread owns.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import viser
+
+from teleop_studio.console.access import ControlAccess
+from teleop_studio.console.panels import CLOUD_DENSITIES, PanelHandles, build_panels, guarded, status_markdown
+from teleop_studio.console.scene_view import CloudView, ObjectsView, OperatorView, RobotView
+from teleop_studio.console.viser_guard import install_viser_origin_guard, rejected_handshakes
+from teleop_studio.control.loop import ControlLoop
+from teleop_studio.latest import LatestValue
+from teleop_studio.models.registry import RETARGETERS, make_retargeter
+from teleop_studio.operators.gizmo import GizmoSource
+from teleop_studio.operators.source import OperatorSource
+from teleop_studio.robot.description import ArmSide, load_baxter
+from teleop_studio.robot.fast_kinematics import NumpyTreeKinematics
+from teleop_studio.sensors import SensorRig
+from teleop_studio.sim.scenes import SceneSpec
+from teleop_studio.types import SensorSnapshot
+
+# The operator is drawn standing behind Baxter, facing the same way, so hand motions read like robot motions.
+T_WORLD_OPERATOR = np.array([[1.0, 0, 0, -0.6], [0, 1.0, 0, 0], [0, 0, 1.0, 0], [0, 0, 0, 1.0]])
+
+
+@dataclass(frozen=True)
+class ConsoleConfig:
+    host: str = "127.0.0.1"
+    port: int = 8080
+    redraw_hz: float = 20.0
+
+
+class Console:
+    def __init__(
+        self,
+        config: ConsoleConfig,
+        scene: SceneSpec,
+        T_world_base: np.ndarray,
+        loop: ControlLoop,
+        sources: dict[str, OperatorSource],
+        gizmo: GizmoSource,
+        snapshots: LatestValue[SensorSnapshot],
+        rig: SensorRig | None,
+        access: ControlAccess,
+    ):
+        self.config, self.loop, self.sources, self.gizmo = config, loop, sources, gizmo
+        self.snapshots, self.rig, self.access = snapshots, rig, access
+        self.T_world_base = T_world_base
+        install_viser_origin_guard()
+        self.server = viser.ViserServer(host=config.host, port=config.port, verbose=False)
+        self.server.scene.set_up_direction("+z")
+        self.server.scene.add_grid("/world/floor", width=4.0, height=4.0, cell_size=0.25, plane="xy")
+        self.robot_view = RobotView(self.server, NumpyTreeKinematics(load_baxter().urdf_path.read_text()))
+        self.objects_view = ObjectsView(self.server, scene.objects)
+        self.cloud_view = CloudView(self.server, T_world_base)
+        self.operator_view = OperatorView(self.server, T_WORLD_OPERATOR)
+        status = loop.status()
+        self.panels = build_panels(
+            self.server,
+            list(sources),
+            sorted(RETARGETERS),
+            status.source if status else next(iter(sources)),
+            status.retargeter if status else "ik",
+        )
+        self._wire(self.panels)
+        self._gizmo_handles = self._add_gizmo_handles()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._redraw_forever, name="teleop-console", daemon=True)
+        self._frames_sent = {"cloud": 0, "wrist": 0}
+
+    @property
+    def port(self) -> int:
+        return self.server.get_port()
+
+    def start(self) -> Console:
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+        self.server.stop()
+
+    # -- wiring -------------------------------------------------------------------------------------------
+    def _wire(self, p: PanelHandles) -> None:
+        may = self.access.may_control
+
+        @p.unlock.on_click
+        def _(event: viser.GuiEvent) -> None:
+            if event.client is None:
+                return
+            p.access_note.content = self.access.try_unlock(event.client.client_id, p.token.value)
+            p.token.value = ""  # type: ignore[misc]  # viser types it read-only; the setter exists at runtime
+
+        @p.estop.on_click  # stopping is always allowed, token or not
+        def _(event: viser.GuiEvent) -> None:
+            self.loop.request_estop("e-stop pressed in the console")
+
+        p.reset_estop.on_click(guarded(may, p.access_note, lambda e: self.loop.request_reset_estop()))
+        p.reset_scene.on_click(guarded(may, p.access_note, lambda e: self.loop.request_scene_reset()))
+
+        def choose_source(event: viser.GuiEvent) -> None:
+            self.loop.request_source(self.sources[p.source.value])
+
+        def choose_retargeter(event: viser.GuiEvent) -> None:
+            self.loop.request_retargeter(make_retargeter(p.retargeter.value))
+
+        p.source.on_update(guarded(may, p.access_note, choose_source))
+        p.retargeter.on_update(guarded(may, p.access_note, choose_retargeter))
+        for side in ("left", "right"):
+            p.gizmo_deadman[side].on_update(guarded(may, p.access_note, self._set_gizmo_flag(side, "deadman")))
+            p.gizmo_gripper[side].on_update(guarded(may, p.access_note, self._set_gizmo_flag(side, "gripper")))
+
+    def _set_gizmo_flag(self, side: str, flag: str) -> Callable[[viser.GuiEvent], None]:
+        boxes = self.panels.gizmo_deadman if flag == "deadman" else self.panels.gizmo_gripper
+        setter = self.gizmo.set_deadman if flag == "deadman" else self.gizmo.set_gripper
+
+        def apply(event: viser.GuiEvent) -> None:
+            setter(side, boxes[side].value)
+
+        return apply
+
+    def _add_gizmo_handles(self) -> dict[ArmSide, viser.TransformControlsHandle]:
+        """One drag handle per hand, at the gripper; the gizmo source gets its pose in base axes."""
+        state = self.loop.robot_state()
+        handles = {}
+        for side, arm in state.arms.items():
+            T = self.T_world_base @ arm.T_base_ee
+            handle = self.server.scene.add_transform_controls(
+                f"/world/gizmo_{side}", scale=0.15, position=T[:3, 3], wxyz=(1.0, 0.0, 0.0, 0.0)
+            )
+
+            def on_move(
+                event: viser.TransformControlsEvent, s: str = side, h: viser.TransformControlsHandle = handle
+            ) -> None:
+                client_id = event.client.client_id if event.client is not None else None
+                if not self.access.may_control(client_id):
+                    self.panels.access_note.content = "**Locked**: take control with the token before dragging gizmos."
+                    return
+                self.gizmo.set_hand_target(s, np.asarray(h.position) - self.T_world_base[:3, 3], np.asarray(h.wxyz))
+
+            handle.on_update(on_move)
+            self.gizmo.set_hand_target(side, T[:3, 3] - self.T_world_base[:3, 3], np.array([1.0, 0.0, 0.0, 0.0]))
+            handles[side] = handle
+        return handles
+
+    # -- redraw -------------------------------------------------------------------------------------------
+    def _redraw_forever(self) -> None:
+        period = 1.0 / self.config.redraw_hz
+        seen = {"snapshot": 0, "head": 0, "wrist": 0}
+        next_time = time.monotonic()
+        while not self._stop.is_set():
+            try:
+                self._redraw(seen)
+            except Exception as exc:  # a drawing bug must not kill the console silently
+                self.panels.status.content = f"console redraw failed: {exc!r}"
+            next_time += period
+            self._stop.wait(max(0.0, next_time - time.monotonic()))
+
+    def _redraw(self, seen: dict[str, int]) -> None:
+        snapshot, version = self.snapshots.get()
+        with self.server.atomic():
+            if snapshot is not None and version != seen["snapshot"]:
+                seen["snapshot"] = version
+                self.robot_view.update(snapshot)
+                self.objects_view.update(snapshot)
+            self.operator_view.update(self.loop.last_frame())
+            if self.rig is not None:
+                self._redraw_sensors(seen)
+        status = self.loop.status()
+        p = self.panels
+        p.reset_estop.disabled = not (status is not None and status.estop)
+        p.estop.label = "E-STOP LATCHED" if status is not None and status.estop else "E-STOP"
+        p.status.content = status_markdown(
+            status,
+            self.access.holder,
+            {
+                "console frames sent": f"cloud {self._frames_sent['cloud']}, wrist {self._frames_sent['wrist']}",
+                "refused console handshakes (foreign Origin)": str(rejected_handshakes()),
+            },
+        )
+
+    def _redraw_sensors(self, seen: dict[str, int]) -> None:
+        assert self.rig is not None
+        heads, wrists = self.rig.frame_counts()
+        want_head, want_wrist = heads != seen["head"], wrists != seen["wrist"]
+        if not (want_head or want_wrist):
+            return
+        max_points = CLOUD_DENSITIES[self.panels.cloud_density.value]
+        frame = self.rig.latest_frame(head=want_head, wrists=want_wrist, max_points=max_points, with_depth=False)
+        if frame is None:
+            return
+        if want_head and frame.head_cloud is not None:
+            seen["head"] = heads
+            self.cloud_view.update(frame.head_cloud, max_points)
+            self._frames_sent["cloud"] += 1
+        if want_wrist and frame.wrist_rgb:
+            seen["wrist"] = wrists
+            for side, image in frame.wrist_rgb.items():
+                self.panels.wrist[side].image = image
+            self._frames_sent["wrist"] += 1
