@@ -79,3 +79,20 @@ def test_grip_held_motion_moves_the_gripper_release_and_close_hold(studio: Studi
     _wait(lambda: studio.loop.status().arms["right"].status == "hold_stale", timeout_s=3.0, what="stale hold")
     held_after = studio.loop.status().sim_time_s - t_end
     assert held_after < 0.25 + 0.1, f"held {held_after:.3f} s of sim time after the session ended"
+
+
+def test_hidden_page_holds_the_arm_within_the_watchdog(studio: Studio, headset_page) -> None:
+    page = headset_page(studio.gateway.url)
+    page.wait_for_function("() => document.getElementById('connection').textContent === 'connected'", timeout=10_000)
+    headset = EmulatedHeadset(page)
+    headset.enter_vr()
+    headset.set_controller_pose("right", START_XR.tolist())
+    headset.set_button("right", "squeeze", 1.0)
+    _wait(lambda: studio.loop.status().arms["right"].status == "active", what="right arm active with the grip held")
+    headset.hide_page()
+    t_hidden = studio.loop.status().sim_time_s
+    _wait(lambda: studio.loop.status().arms["right"].status == "hold_stale", timeout_s=3.0, what="stale hold")
+    assert studio.loop.status().sim_time_s - t_hidden < 0.25 + 0.1
+    held = _ee(studio)
+    _move(headset, START_XR, np.array([0.0, 0.0, -0.10]))  # the hidden page sends nothing: no motion
+    assert np.linalg.norm(_ee(studio) - held) < 0.01
