@@ -18,8 +18,9 @@ from teleop_studio.console.access import ControlAccess
 from teleop_studio.console.app import Console, ConsoleConfig
 from teleop_studio.control.loop import ControlLoop, LoopConfig
 from teleop_studio.control.status import LoopStatus
+from teleop_studio.errors import TeleopError
 from teleop_studio.latest import LatestValue
-from teleop_studio.models.registry import make_retargeter
+from teleop_studio.models.registry import RETARGETERS, make_retargeter
 from teleop_studio.operators.gizmo import GizmoSource
 from teleop_studio.operators.replay import ReplaySource, load_vr_tracking_csv
 from teleop_studio.operators.source import OperatorSource
@@ -48,6 +49,14 @@ class ServeConfig:
     backend: Literal["auto", "egl", "pybullet"] = "auto"
     extra_origins: tuple[str, ...] = field(default_factory=tuple)
 
+    def __post_init__(self) -> None:
+        if self.source == "replay" and self.replay is None:
+            raise TeleopError("--source replay needs --replay FILE (a vr_tracking CSV recording)")
+        if self.retargeter not in RETARGETERS:
+            raise TeleopError(f"unknown retargeter {self.retargeter!r}; choose one of {sorted(RETARGETERS)}")
+        if not 90.0 <= self.control_hz <= 240.0:
+            raise TeleopError(f"control_hz {self.control_hz} is outside 90..240 (physics runs at 240 Hz)")
+
 
 class Studio:
     """Everything ``serve`` runs, built and torn down in one place."""
@@ -55,14 +64,17 @@ class Studio:
     def __init__(self, config: ServeConfig):
         sys.setswitchinterval(0.001)  # 5 ms default GIL slices would add up to 5 ms of input latency
         self.config = config
-        self.world = SimWorld(config.scene)
-        self.snapshots: LatestValue[SensorSnapshot] = LatestValue()
         self.rig: SensorRig | None = None
-        if config.sensors:
-            # Niceness 5: on a 2-core machine the control loop must win the CPU over rendering.
-            rig_config = SensorRigConfig(backend=config.backend, worker_niceness=5)
-            self.rig = SensorRig(self.world.scene.objects, rig_config).start()
-            self.rig.start_streaming()
+        self.world = SimWorld(config.scene)
+        try:
+            self._build(config)
+        except BaseException:
+            self.close()  # a failed start must not leave a renderer process, a port or a pybullet client behind
+            raise
+
+    def _build(self, config: ServeConfig) -> None:
+        """Cheap, checkable parts first; the renderer process and the console's port last."""
+        self.snapshots: LatestValue[SensorSnapshot] = LatestValue()
         self.gizmo = GizmoSource()
         self.gateway = WebXRGateway(
             WebXRGatewayConfig(
@@ -73,8 +85,8 @@ class Studio:
         self.sources: dict[str, OperatorSource] = {"webxr": self.gateway, "gizmo": self.gizmo}
         if config.replay is not None:
             self.sources["replay"] = ReplaySource(load_vr_tracking_csv(config.replay), loop=True)
-        if config.source not in self.sources:
-            raise SystemExit(f"source {config.source!r} needs --replay FILE; available: {sorted(self.sources)}")
+        if config.source not in self.sources:  # checked in ServeConfig too; kept for configs built by hand
+            raise TeleopError(f"source {config.source!r} is not available; available: {sorted(self.sources)}")
         self._ticks_per_snapshot = max(1, round(config.control_hz / SNAPSHOT_HZ))
         self.loop = ControlLoop(
             self.world,
@@ -85,6 +97,11 @@ class Studio:
         )
         self.loop.tick()  # a first status and state before anyone reads them
         self.access = ControlAccess(self.gateway.token)
+        if config.sensors:
+            # Niceness 5: on a 2-core machine the control loop must win the CPU over rendering.
+            rig_config = SensorRigConfig(backend=config.backend, worker_niceness=5)
+            self.rig = SensorRig(self.world.scene.objects, rig_config).start()
+            self.rig.start_streaming()
         self.console = Console(
             ConsoleConfig(host=config.host, port=config.console_port),
             self.world.scene,
@@ -121,13 +138,22 @@ class Studio:
         return self
 
     def close(self) -> None:
-        for stop in (self.console.stop, self.loop.stop, self.gateway.close):
+        """Stop everything that was started, in reverse order; safe on a partly built studio."""
+        stops = [getattr(getattr(self, name, None), "stop", None) for name in ("console", "loop")]
+        stops.append(getattr(getattr(self, "gateway", None), "close", None))
+        for stop in stops:
+            if stop is None:
+                continue
             try:
                 stop()
             except Exception as exc:  # keep shutting the rest down; say what failed
                 print(f"teleop-studio: shutdown: {stop.__qualname__} failed: {exc!r}", file=sys.stderr)
         if self.rig is not None:
             self.rig.close()
+        loop = getattr(self, "loop", None)
+        if loop is not None and loop.thread_alive():
+            print("teleop-studio: shutdown: the control loop did not stop; leaving pybullet open", file=sys.stderr)
+            return
         self.world.close()
 
     def banner(self) -> str:

@@ -10,6 +10,7 @@ from websockets.typing import Origin, Subprotocol
 
 from teleop_studio.console.access import ControlAccess
 from teleop_studio.console.viser_guard import install_viser_origin_guard, origin_allowed, rejected_handshakes
+from teleop_studio.errors import TeleopError
 
 
 @pytest.fixture(scope="module")
@@ -47,6 +48,9 @@ def test_origin_rule() -> None:
     assert not origin_allowed("http://localhost:8080", "127.0.0.1:8080")
     assert not origin_allowed("http://127.0.0.1:8080", None)
     assert not origin_allowed("file://", "127.0.0.1:8080")
+    # DNS rebinding: a foreign name resolved to 127.0.0.1 matches its own Host header but is not ours.
+    assert not origin_allowed("http://rebind.evil.example:8080", "rebind.evil.example:8080")
+    assert origin_allowed("http://localhost:8080", "localhost:8080")
 
 
 def test_control_needs_the_token_and_is_exclusive() -> None:
@@ -58,5 +62,5 @@ def test_control_needs_the_token_and_is_exclusive() -> None:
     assert access.may_control(1) and not access.may_control(2)
     access.release(1)
     assert access.try_unlock(2, " a-token-of-enough-length ") == "you hold control"
-    with pytest.raises(ValueError):
+    with pytest.raises(TeleopError):
         ControlAccess("short")

@@ -22,7 +22,7 @@ from typing import Any, Literal
 
 import viser
 
-from teleop_studio.bench.loop import _produce
+from teleop_studio.bench.loop import produce_synthetic_frames
 from teleop_studio.control.timing import latency_stats
 from teleop_studio.errors import TeleopError
 from teleop_studio.operators.source import SlotSource
@@ -111,7 +111,7 @@ def bench_console_loop(
     studio.loop.request_source(synthetic)
     stop = threading.Event()
     received = [0]
-    threads = [threading.Thread(target=_produce, args=(synthetic, 90.0, stop), daemon=True)]
+    threads = [threading.Thread(target=produce_synthetic_frames, args=(synthetic, 90.0, stop), daemon=True)]
     if client != "none":
         target = _wire_client if client == "wire" else _chromium_client
         threads.append(threading.Thread(target=target, args=(studio.console.port, stop, received), daemon=True))
@@ -123,10 +123,10 @@ def bench_console_loop(
         rig = studio.rig
         assert rig is not None
         status0, n_lat0, bytes0 = studio.loop.status(), len(studio.loop.latencies_s()), received[0]
-        sent0, frames0, t0 = dict(studio.console._frames_sent), rig.frame_counts(), time.monotonic()
+        sent0, frames0, t0 = studio.console.frames_sent(), rig.frame_counts(), time.monotonic()
         time.sleep(duration_s)
         elapsed = time.monotonic() - t0
-        status1, frames1, sent1 = studio.loop.status(), rig.frame_counts(), dict(studio.console._frames_sent)
+        status1, frames1, sent1 = studio.loop.status(), rig.frame_counts(), studio.console.frames_sent()
         lat = latency_stats(studio.loop.latencies_s()[n_lat0:])
     finally:
         stop.set()

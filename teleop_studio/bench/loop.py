@@ -84,7 +84,7 @@ def synthetic_frame(sequence: int, t_s: float, phase_s: float) -> OperatorFrame:
     return OperatorFrame(t_s=t_s, sequence=sequence, source="scripted", head=_HEAD, **hands)
 
 
-def _produce(source: SlotSource, rate_hz: float, stop: threading.Event) -> None:
+def produce_synthetic_frames(source: SlotSource, rate_hz: float, stop: threading.Event) -> None:
     period, start, seq = 1.0 / rate_hz, time.monotonic(), 0
     while not stop.is_set():
         now = time.monotonic()
@@ -121,7 +121,9 @@ def bench_loop(
             source = SlotSource("synthetic")
             loop = ControlLoop(robot, source, make_retargeter(name), LoopConfig(rate_hz=rate_hz), on_tick=on_tick)
             stop = threading.Event()
-            threads = [threading.Thread(target=_produce, args=(source, input_rate_hz, stop), daemon=True)]
+            threads = [
+                threading.Thread(target=produce_synthetic_frames, args=(source, input_rate_hz, stop), daemon=True)
+            ]
             if background is not None:
                 threads.append(threading.Thread(target=background, args=(stop,), daemon=True))
             for t in threads:

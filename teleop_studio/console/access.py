@@ -10,11 +10,13 @@ from __future__ import annotations
 import hmac
 import threading
 
+from teleop_studio.errors import TeleopError
+
 
 class ControlAccess:
     def __init__(self, token: str):
         if len(token) < 16:
-            raise ValueError("the control token must be at least 16 characters; use secrets.token_urlsafe()")
+            raise TeleopError("the control token must be at least 16 characters; use secrets.token_urlsafe()")
         self._token = token
         self._lock = threading.Lock()
         self._holder: int | None = None

@@ -16,12 +16,23 @@ import numpy as np
 import viser
 
 from teleop_studio.console.access import ControlAccess
-from teleop_studio.console.panels import CLOUD_DENSITIES, PanelHandles, build_panels, guarded, status_markdown
+from teleop_studio.console.panels import (
+    CLOUD_DENSITIES,
+    AccessPanel,
+    PanelHandles,
+    build_access_panel,
+    build_panels,
+    guarded,
+    set_value,
+    status_markdown,
+)
 from teleop_studio.console.scene_view import CloudView, ObjectsView, OperatorView, RobotView
-from teleop_studio.console.viser_guard import install_viser_origin_guard, rejected_handshakes
+from teleop_studio.console.viser_guard import allow_hostnames, install_viser_origin_guard, rejected_handshakes
 from teleop_studio.control.loop import ControlLoop
+from teleop_studio.geometry import quat_wxyz_from_matrix, transform_from_pos_quat_wxyz
 from teleop_studio.latest import LatestValue
 from teleop_studio.models.registry import RETARGETERS, make_retargeter
+from teleop_studio.net import reachable_hosts
 from teleop_studio.operators.gizmo import GizmoSource
 from teleop_studio.operators.source import OperatorSource
 from teleop_studio.robot.description import ArmSide, load_baxter
@@ -58,6 +69,7 @@ class Console:
         self.snapshots, self.rig, self.access = snapshots, rig, access
         self.T_world_base = T_world_base
         install_viser_origin_guard()
+        allow_hostnames(reachable_hosts(config.host))
         self.server = viser.ViserServer(host=config.host, port=config.port, verbose=False)
         self.server.scene.set_up_direction("+z")
         self.server.scene.add_grid("/world/floor", width=4.0, height=4.0, cell_size=0.25, plane="xy")
@@ -83,6 +95,10 @@ class Console:
     def port(self) -> int:
         return self.server.get_port()
 
+    def frames_sent(self) -> dict[str, int]:
+        """Cloud and wrist frames pushed to the browsers so far (a copy)."""
+        return dict(self._frames_sent)
+
     def start(self) -> Console:
         self._thread.start()
         return self
@@ -95,63 +111,120 @@ class Console:
     # -- wiring -------------------------------------------------------------------------------------------
     def _wire(self, p: PanelHandles) -> None:
         may = self.access.may_control
-
-        @p.unlock.on_click
-        def _(event: viser.GuiEvent) -> None:
-            if event.client is None:
-                return
-            p.access_note.content = self.access.try_unlock(event.client.client_id, p.token.value)
-            p.token.value = ""  # type: ignore[misc]  # viser types it read-only; the setter exists at runtime
+        self._access_panels: dict[int, AccessPanel] = {}
+        self._accepted = {
+            "source": p.source.value,
+            "retargeter": p.retargeter.value,
+            **{f"deadman_{s}": False for s in ("left", "right")},
+            **{f"gripper_{s}": False for s in ("left", "right")},
+        }
+        self.server.on_client_connect(self._on_connect)
+        self.server.on_client_disconnect(self._on_disconnect)
 
         @p.estop.on_click  # stopping is always allowed, token or not
         def _(event: viser.GuiEvent) -> None:
             self.loop.request_estop("e-stop pressed in the console")
 
-        p.reset_estop.on_click(guarded(may, p.access_note, lambda e: self.loop.request_reset_estop()))
-        p.reset_scene.on_click(guarded(may, p.access_note, lambda e: self.loop.request_scene_reset()))
+        p.reset_estop.on_click(guarded(may, self._refuse, lambda e: self.loop.request_reset_estop()))
+        p.reset_scene.on_click(guarded(may, self._refuse, lambda e: self.loop.request_scene_reset()))
 
         def choose_source(event: viser.GuiEvent) -> None:
+            self._accepted["source"] = p.source.value
             self.loop.request_source(self.sources[p.source.value])
 
         def choose_retargeter(event: viser.GuiEvent) -> None:
+            self._accepted["retargeter"] = p.retargeter.value
             self.loop.request_retargeter(make_retargeter(p.retargeter.value))
 
-        p.source.on_update(guarded(may, p.access_note, choose_source))
-        p.retargeter.on_update(guarded(may, p.access_note, choose_retargeter))
+        p.source.on_update(guarded(may, self._refuse, choose_source))
+        p.retargeter.on_update(guarded(may, self._refuse, choose_retargeter))
         for side in ("left", "right"):
-            p.gizmo_deadman[side].on_update(guarded(may, p.access_note, self._set_gizmo_flag(side, "deadman")))
-            p.gizmo_gripper[side].on_update(guarded(may, p.access_note, self._set_gizmo_flag(side, "gripper")))
+            p.gizmo_deadman[side].on_update(guarded(may, self._refuse, self._set_gizmo_flag(side, "deadman")))
+            p.gizmo_gripper[side].on_update(guarded(may, self._refuse, self._set_gizmo_flag(side, "gripper")))
+
+    def _on_connect(self, client: viser.ClientHandle) -> None:
+        panel = build_access_panel(client)
+        self._access_panels[client.client_id] = panel
+
+        @panel.unlock.on_click
+        def _(event: viser.GuiEvent) -> None:
+            panel.note.content = self.access.try_unlock(client.client_id, panel.token.value)
+            set_value(panel.token, "")
+
+        @panel.release.on_click
+        def _(event: viser.GuiEvent) -> None:
+            self._release(client.client_id)
+            panel.note.content = "Watching. You released control."
+
+    def _on_disconnect(self, client: viser.ClientHandle) -> None:
+        self._access_panels.pop(client.client_id, None)
+        self._release(client.client_id)
+
+    def _release(self, client_id: int) -> None:
+        """Hand control back; a controller that leaves must not leave a gizmo deadman held."""
+        if self.access.may_control(client_id):
+            for side in ("left", "right"):
+                self.gizmo.set_deadman(side, False)
+                self._accepted[f"deadman_{side}"] = False
+                set_value(self.panels.gizmo_deadman[side], False)
+        self.access.release(client_id)
+
+    def _refuse(self, client_id: int) -> None:
+        """Put every shared control back to its accepted value and tell that client why."""
+        p = self.panels
+        set_value(p.source, self._accepted["source"])
+        set_value(p.retargeter, self._accepted["retargeter"])
+        for side in ("left", "right"):
+            set_value(p.gizmo_deadman[side], self._accepted[f"deadman_{side}"])
+            set_value(p.gizmo_gripper[side], self._accepted[f"gripper_{side}"])
+        panel = self._access_panels.get(client_id)
+        if panel is not None:
+            panel.note.content = (
+                "**Locked**: take control with the token first (this moves the robot or clears a safety state)."
+            )
 
     def _set_gizmo_flag(self, side: str, flag: str) -> Callable[[viser.GuiEvent], None]:
         boxes = self.panels.gizmo_deadman if flag == "deadman" else self.panels.gizmo_gripper
         setter = self.gizmo.set_deadman if flag == "deadman" else self.gizmo.set_gripper
 
         def apply(event: viser.GuiEvent) -> None:
+            self._accepted[f"{flag}_{side}"] = boxes[side].value
             setter(side, boxes[side].value)
 
         return apply
 
     def _add_gizmo_handles(self) -> dict[ArmSide, viser.TransformControlsHandle]:
-        """One drag handle per hand, at the gripper; the gizmo source gets its pose in base axes."""
+        """One drag handle per hand, at the gripper; the gizmo source gets the handle pose in the base frame."""
         state = self.loop.robot_state()
+        T_base_world = np.linalg.inv(self.T_world_base)
         handles = {}
         for side, arm in state.arms.items():
             T = self.T_world_base @ arm.T_base_ee
             handle = self.server.scene.add_transform_controls(
                 f"/world/gizmo_{side}", scale=0.15, position=T[:3, 3], wxyz=(1.0, 0.0, 0.0, 0.0)
             )
+            accepted = {"position": T[:3, 3].copy(), "wxyz": np.array([1.0, 0.0, 0.0, 0.0])}
 
             def on_move(
-                event: viser.TransformControlsEvent, s: str = side, h: viser.TransformControlsHandle = handle
+                event: viser.TransformControlsEvent,
+                s: ArmSide = side,
+                h: viser.TransformControlsHandle = handle,
+                last: dict[str, np.ndarray] = accepted,
             ) -> None:
-                client_id = event.client.client_id if event.client is not None else None
-                if not self.access.may_control(client_id):
-                    self.panels.access_note.content = "**Locked**: take control with the token before dragging gizmos."
+                if event.client is None:
                     return
-                self.gizmo.set_hand_target(s, np.asarray(h.position) - self.T_world_base[:3, 3], np.asarray(h.wxyz))
+                if not self.access.may_control(event.client.client_id):
+                    h.position, h.wxyz = last["position"], last["wxyz"]  # undo the intruder's drag for everyone
+                    self._refuse(event.client.client_id)
+                    return
+                last["position"], last["wxyz"] = np.asarray(h.position), np.asarray(h.wxyz)
+                T_world_handle = transform_from_pos_quat_wxyz(last["position"], last["wxyz"])
+                T_base_handle = T_base_world @ T_world_handle
+                self.gizmo.set_hand_target(s, T_base_handle[:3, 3], quat_wxyz_from_matrix(T_base_handle[:3, :3]))
 
             handle.on_update(on_move)
-            self.gizmo.set_hand_target(side, T[:3, 3] - self.T_world_base[:3, 3], np.array([1.0, 0.0, 0.0, 0.0]))
+            T_base_start = T_base_world @ transform_from_pos_quat_wxyz(accepted["position"], accepted["wxyz"])
+            self.gizmo.set_hand_target(side, T_base_start[:3, 3], quat_wxyz_from_matrix(T_base_start[:3, :3]))
             handles[side] = handle
         return handles
 
@@ -169,6 +242,7 @@ class Console:
             self._stop.wait(max(0.0, next_time - time.monotonic()))
 
     def _redraw(self, seen: dict[str, int]) -> None:
+        self._redraw_status()  # first and on its own: a sensor failure must not freeze the safety display
         snapshot, version = self.snapshots.get()
         with self.server.atomic():
             if snapshot is not None and version != seen["snapshot"]:
@@ -178,18 +252,22 @@ class Console:
             self.operator_view.update(self.loop.last_frame())
             if self.rig is not None:
                 self._redraw_sensors(seen)
+
+    def _redraw_status(self) -> None:
         status = self.loop.status()
+        alive, error = self.loop.health()
         p = self.panels
-        p.reset_estop.disabled = not (status is not None and status.estop)
-        p.estop.label = "E-STOP LATCHED" if status is not None and status.estop else "E-STOP"
-        p.status.content = status_markdown(
-            status,
-            self.access.holder,
-            {
-                "console frames sent": f"cloud {self._frames_sent['cloud']}, wrist {self._frames_sent['wrist']}",
-                "refused console handshakes (foreign Origin)": str(rejected_handshakes()),
-            },
-        )
+        latched = status is not None and status.estop
+        p.reset_estop.disabled = not latched
+        p.estop.label = "E-STOP LATCHED" if latched else "E-STOP"
+        extra = {
+            "console frames sent": f"cloud {self._frames_sent['cloud']}, wrist {self._frames_sent['wrist']}",
+            "refused console handshakes (foreign Origin)": str(rejected_handshakes()),
+        }
+        text = status_markdown(status, self.access.holder, extra)
+        if error is not None or not alive:
+            text = f"**CONTROL LOOP {'DOWN' if not alive else 'FAULT'}**: {error or 'not running'}\n\n{text}"
+        p.status.content = text
 
     def _redraw_sensors(self, seen: dict[str, int]) -> None:
         assert self.rig is not None

@@ -14,10 +14,27 @@ CLOUD_DENSITIES: dict[str, int | None] = {"20k points": 20_000, "77k points": 76
 
 
 @dataclass
-class PanelHandles:
+class AccessPanel:
+    """Per client (viser syncs shared inputs to every client, so a shared token box would show the token)."""
+
     token: viser.GuiTextHandle
     unlock: viser.GuiButtonHandle
-    access_note: viser.GuiMarkdownHandle
+    release: viser.GuiButtonHandle
+    note: viser.GuiMarkdownHandle
+
+
+def build_access_panel(client: viser.ClientHandle) -> AccessPanel:
+    gui = client.gui
+    with gui.add_folder("Access", order=0):
+        token = gui.add_text("Control token", initial_value="")
+        unlock = gui.add_button("Take control")
+        release = gui.add_button("Release control")
+        note = gui.add_markdown("Watching. Enter the token printed by `teleop-studio serve` to take control.")
+    return AccessPanel(token, unlock, release, note)
+
+
+@dataclass
+class PanelHandles:
     source: viser.GuiDropdownHandle
     retargeter: viser.GuiDropdownHandle
     estop: viser.GuiButtonHandle
@@ -35,11 +52,7 @@ def build_panels(
     server: viser.ViserServer, sources: list[str], retargeters: list[str], source: str, retargeter: str
 ) -> PanelHandles:
     gui = server.gui
-    with gui.add_folder("Access"):
-        token = gui.add_text("Control token", initial_value="")
-        unlock = gui.add_button("Take control")
-        note = gui.add_markdown("Watching. Enter the token printed by `teleop-studio serve` to take control.")
-    with gui.add_folder("Control"):
+    with gui.add_folder("Control", order=1):
         estop = gui.add_button("E-STOP", color="red", icon=viser.Icon.HAND_STOP)
         reset_estop = gui.add_button("Reset e-stop", disabled=True)
         src = gui.add_dropdown("Input source", options=tuple(sources), initial_value=source)
@@ -60,9 +73,7 @@ def build_panels(
             s: gui.add_image(blank, label=f"{s} wrist camera", format="jpeg", jpeg_quality=80)
             for s in ("left", "right")
         }
-    return PanelHandles(
-        token, unlock, note, src, ret, estop, reset_estop, reset_scene, record, density, deadman, gripper, status, wrist
-    )
+    return PanelHandles(src, ret, estop, reset_estop, reset_scene, record, density, deadman, gripper, status, wrist)
 
 
 def status_markdown(status: LoopStatus | None, holder: int | None, extra: dict[str, str]) -> str:
@@ -88,17 +99,25 @@ def status_markdown(status: LoopStatus | None, holder: int | None, extra: dict[s
 
 
 def guarded(
-    may_control: Callable[[int | None], bool], note: viser.GuiMarkdownHandle, action: Callable[[viser.GuiEvent], None]
+    may_control: Callable[[int | None], bool],
+    refuse: Callable[[int], None],
+    action: Callable[[viser.GuiEvent], None],
 ) -> Callable[[viser.GuiEvent], None]:
-    """Wrap a callback so it only acts for the controlling client."""
+    """Act only for the controlling client; for anyone else call ``refuse(client_id)`` (which should put the
+    shared widget back, since viser has already shown the refused value to everyone). Server-side value
+    changes (``client is None``, e.g. that very revert) are ignored."""
 
     def callback(event: viser.GuiEvent) -> None:
-        client_id = event.client.client_id if event.client is not None else None
-        if not may_control(client_id):
-            note.content = (
-                "**Locked**: take control with the token first (this action moves the robot or clears a safety state)."
-            )
+        if event.client is None:
+            return
+        if not may_control(event.client.client_id):
+            refuse(event.client.client_id)
             return
         action(event)
 
     return callback
+
+
+def set_value(handle: viser.GuiInputHandle, value: object) -> None:
+    """Set a widget from the server side (viser 1.1.1 types ``value`` read-only; its setter exists)."""
+    handle.value = value  # type: ignore[misc]

@@ -4,8 +4,10 @@ viser (1.1.1) accepts a WebSocket from any Origin, so any web page the operator 
 socket to the console on localhost and press its buttons (cross-site WebSocket hijacking). viser hands one
 ``process_request`` function to ``websockets``' ``serve()`` and offers no hook, so we wrap that call
 for viser's module only: a browser handshake passes only when its ``Origin`` names the same host:port
-the browser connected to (the ``Host`` header). Clients without an ``Origin`` are not browsers and so
-cannot be driven by a foreign page; they are still locked out of robot motion by the control token
+the browser connected to (the ``Host`` header) *and* that host is one of ours (loopback names, the bound
+host, the LAN address when bound to all interfaces). The second rule stops DNS rebinding, where a foreign
+name is made to resolve to 127.0.0.1. Clients without an ``Origin`` are not browsers and so cannot be
+driven by a foreign page; they are still locked out of robot motion by the control token
 (see ``console.access``).
 """
 
@@ -21,16 +23,25 @@ import viser.infra._infra as _viser_infra
 
 _installed = threading.Lock()
 _rejected_count = 0
+_LOOPBACK_NAMES = frozenset({"127.0.0.1", "localhost", "::1", "[::1]"})
+_allowed_hostnames: set[str] = set(_LOOPBACK_NAMES)
+
+
+def allow_hostnames(names: tuple[str, ...]) -> None:
+    """Add host names (as they appear in URLs) that the console is reached by, e.g. its LAN address."""
+    _allowed_hostnames.update(n.lower().strip("[]") for n in names)
 
 
 def origin_allowed(origin: str | None, host_header: str | None) -> bool:
-    """Same-origin rule for a WebSocket handshake."""
+    """Same-origin rule for a WebSocket handshake, restricted to our own host names."""
     if origin is None:
         return True
     if not host_header:
         return False
     parts = urlsplit(origin)
-    return parts.scheme in ("http", "https") and parts.netloc.lower() == host_header.lower()
+    hostname = (parts.hostname or "").lower()
+    ours = hostname in _allowed_hostnames or hostname in {n.strip("[]") for n in _LOOPBACK_NAMES}
+    return parts.scheme in ("http", "https") and parts.netloc.lower() == host_header.lower() and ours
 
 
 def rejected_handshakes() -> int:

@@ -18,8 +18,11 @@ from __future__ import annotations
 
 import math
 import queue
+import sys
 import threading
 import time
+import traceback
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
@@ -68,6 +71,8 @@ class LoopConfig:
 
 TickHook = Callable[[LoopStatus], None]
 _STATS_EVERY_TICKS = 30
+_MAX_CONSECUTIVE_FAILURES = 10
+_RECENT_LATENCIES = 2000
 
 
 class ControlLoop:
@@ -108,6 +113,9 @@ class ControlLoop:
         self._input_rate = RateCounter()
         self._loop_rate = RateCounter()
         self._latencies: list[float] = []  # seconds from frame.t_s to command, one per new frame
+        self._recent_latencies: deque[float] = deque(maxlen=_RECENT_LATENCIES)  # for the status line
+        self._error: str | None = None
+        self._consecutive_failures = 0
         self._t_origin: float | None = None
         self._steps_done = 0
         self._dropped_steps = 0
@@ -175,16 +183,41 @@ class ControlLoop:
         next_tick = start
         while not self._stop.is_set() and (duration_s is None or self.clock() - start < duration_s):
             now = self.clock()
-            if now >= next_tick:
-                self.tick()
-                next_tick += self.period_s
-                if self.clock() > next_tick + self.period_s:  # overran by a whole period: re-phase, don't burst
-                    next_tick = self.clock() + self.period_s
-            elif self.config.wake_on_input and self.source.wait_new(next_tick - now):
-                self._apply_requests()
-                self._control_pass(self.clock())
-            elif not self.config.wake_on_input:
-                self._stop.wait(next_tick - now)
+            try:
+                if now >= next_tick:
+                    self.tick()
+                    next_tick += self.period_s
+                    if self.clock() > next_tick + self.period_s:  # overran a whole period: re-phase, don't burst
+                        next_tick = self.clock() + self.period_s
+                elif self.config.wake_on_input and self.source.wait_new(next_tick - now):
+                    self._apply_requests()
+                    self._control_pass(self.clock())
+                elif not self.config.wake_on_input:
+                    self._stop.wait(next_tick - now)
+                self._consecutive_failures = 0
+            except Exception as exc:  # noqa: BLE001 - a dying loop thread would leave the robot unwatched
+                self._on_failure(exc)
+                next_tick = self.clock() + self.period_s
+
+    def _on_failure(self, exc: Exception) -> None:
+        """Latch the e-stop and say why; after repeated failures stop, visibly, rather than spin."""
+        self._consecutive_failures += 1
+        message = f"control loop failed: {type(exc).__name__}: {exc}"
+        self.gate.estop(message)
+        with self._lock:
+            self._error = message
+        if self._consecutive_failures == 1:
+            traceback.print_exc(file=sys.stderr)
+        if self._consecutive_failures >= _MAX_CONSECUTIVE_FAILURES:
+            with self._lock:
+                self._error = f"control loop STOPPED after {self._consecutive_failures} failures; last: {message}"
+            self._stop.set()
+
+    def health(self) -> tuple[bool, str | None]:
+        """(the loop thread is running, the last failure message or None); thread-safe."""
+        with self._lock:
+            error = self._error
+        return self._thread is not None and self._thread.is_alive() and not self._stop.is_set(), error
 
     def start(self) -> None:
         """Run in a daemon thread (the console's mode)."""
@@ -198,7 +231,11 @@ class ControlLoop:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout_s)
-            self._thread = None
+            if not self._thread.is_alive():  # keep the handle of a thread that would not stop: it still runs
+                self._thread = None
+
+    def thread_alive(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
 
     # -- the pipeline -------------------------------------------------------------------------------------
     def _control_pass(self, now: float) -> None:
@@ -217,6 +254,7 @@ class ControlLoop:
             latency_s = self.clock() - frame.t_s
             with self._lock:
                 self._latencies.append(latency_s)
+                self._recent_latencies.append(latency_s)
                 if len(self._latencies) > 100_000:
                     del self._latencies[:50_000]
 
@@ -284,7 +322,7 @@ class ControlLoop:
     def _make_status(self, now: float, state: RobotState) -> LoopStatus:
         if self._ticks % _STATS_EVERY_TICKS == 1:  # percentiles cost ~0.3 ms: refresh a few times a second
             self._stage_ms = self.timer.summary()
-            self._input_to_command_ms = latency_stats(self.latencies_s()[-2000:])
+            self._input_to_command_ms = latency_stats(np.array(self._recent_latencies))
         frame = self._last_frame
         arms = {}
         for side, decision in self._decisions.items():

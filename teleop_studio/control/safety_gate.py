@@ -129,9 +129,14 @@ class SafetyGate:
 
     # -- e-stop -------------------------------------------------------------------------------------------
     def estop(self, reason: str = "e-stop pressed") -> None:
-        """Latch the e-stop: every arm holds until :meth:`reset_estop`."""
+        """Latch the e-stop: every arm holds where it *is* (measured joints) until :meth:`reset_estop`.
+
+        Holding the last command instead would let an arm with tracking error keep moving after the stop.
+        """
         if self._estop_reason is None:
             self._estop_reason = reason
+            for side in ARM_SIDES:
+                self._last_q.pop(side, None)
 
     def reset_estop(self) -> None:
         """Clear the e-stop; only a person should call this (the console's reset button)."""
@@ -150,6 +155,7 @@ class SafetyGate:
         for s in ARM_SIDES if side is None else (side,):
             self._last_q.pop(s, None)
             self._last_command_t.pop(s, None)
+            self._last_gripper.pop(s, None)  # a reset opens the grippers; don't re-close them
 
     # -- stage 1: the operator frame ----------------------------------------------------------------------
     def admit(self, frame: OperatorFrame | None, now_s: float) -> dict[ArmSide, InputVerdict]:

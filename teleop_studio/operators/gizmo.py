@@ -94,7 +94,12 @@ class GizmoSource(OperatorSource):
         with self._lock:
             hands = {}
             for side in ("left", "right"):
-                pose = _toward(self._reported[side], self._target[side], self.max_step_m, self.max_step_rad)
+                # Walk toward the handle only while the deadman is held; otherwise report the handle itself, so
+                # drags made while released (or before the gizmo was the source) never replay as a walk later.
+                if self._deadman[side]:
+                    pose = _toward(self._reported[side], self._target[side], self.max_step_m, self.max_step_rad)
+                else:
+                    pose = self._target[side]
                 self._reported[side] = pose
                 hands[side] = ControllerInput(
                     grip=Pose(pose.position_m.copy(), pose.quat_wxyz.copy()),

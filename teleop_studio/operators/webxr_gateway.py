@@ -44,7 +44,6 @@ import json
 import logging
 import mimetypes
 import secrets
-import socket
 import threading
 import time
 from collections.abc import Callable
@@ -59,6 +58,7 @@ from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
 
 from teleop_studio.errors import TeleopError
+from teleop_studio.net import reachable_hosts
 from teleop_studio.operators._webxr_messages import (
     MAX_MESSAGE_BYTES,
     Hello,
@@ -214,7 +214,7 @@ class WebXRGateway(OperatorSource):
             raise GatewayError("the gateway is already started; create a new WebXRGateway to serve again")
         if not (self._static_dir / "headset.html").is_file():
             raise GatewayError(f"no headset page at {self._static_dir / 'headset.html'}; pass static_dir=")
-        self._hosts = _reachable_hosts(self.config.host)
+        self._hosts = reachable_hosts(self.config.host)
         if self.config.tls:
             self._tls_files = ensure_certificates([h.strip("[]") for h in self._hosts], self.config.tls_dir)
         ready = threading.Event()
@@ -347,7 +347,7 @@ class WebXRGateway(OperatorSource):
             log.warning("refused a WebSocket handshake from Origin %r", origin)
             return connection.respond(HTTPStatus.FORBIDDEN, "Origin not allowed: open the page from this gateway\n")
         token = parse_qs(query).get("token")
-        if token is not None and not secrets.compare_digest(token[0], self.token):
+        if token is not None and not secrets.compare_digest(token[0].encode(), self.token.encode()):
             self._count("connections_refused")
             return connection.respond(HTTPStatus.FORBIDDEN, "wrong token: open the URL the gateway printed\n")
         return None
@@ -399,7 +399,9 @@ class WebXRGateway(OperatorSource):
             self._count("connections_refused")
             await client.ws.close(CLOSE_POLICY_VIOLATION, "first message must be {type: 'hello', token, role}")
             return False
-        if not token_in_url and (hello.token is None or not secrets.compare_digest(hello.token, self.token)):
+        if not token_in_url and (
+            hello.token is None or not secrets.compare_digest(hello.token.encode(), self.token.encode())
+        ):
             self._count("connections_refused")
             await client.ws.close(CLOSE_POLICY_VIOLATION, "token missing or wrong: open the URL the gateway printed")
             return False
@@ -443,6 +445,15 @@ class WebXRGateway(OperatorSource):
         client.frame_ready.set()
 
     async def _process_frames(self, client: _Client) -> None:
+        try:
+            await self._process_frames_until_closed(client)
+        except asyncio.CancelledError:
+            raise
+        except Exception:  # a bug here must not leave a socket that accepts frames and drops them all
+            log.exception("frame processing failed; closing the connection")
+            await client.ws.close(1011, "internal error while processing frames")
+
+    async def _process_frames_until_closed(self, client: _Client) -> None:
         while True:
             await client.frame_ready.wait()
             client.frame_ready.clear()
@@ -521,26 +532,6 @@ class WebXRGateway(OperatorSource):
 
 def _bound_port(server: Server) -> int:
     return int(next(iter(server.sockets)).getsockname()[1])
-
-
-def _reachable_hosts(bind_host: str) -> tuple[str, ...]:
-    """Hosts a client can put in the URL: loopback first, then the LAN address and hostname if bound there."""
-    if bind_host in ("", "0.0.0.0", "::"):
-        return ("127.0.0.1", *_lan_hosts())
-    if bind_host == "localhost":
-        return ("127.0.0.1",)
-    return (f"[{bind_host}]" if ":" in bind_host else bind_host,)
-
-
-def _lan_hosts() -> list[str]:
-    hosts = []
-    with contextlib.suppress(OSError), socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.connect(("10.255.255.255", 1))  # UDP connect sends nothing; it only picks the outgoing interface
-        hosts.append(probe.getsockname()[0])
-    hostname = socket.gethostname()
-    if hostname and hostname != "localhost":
-        hosts.append(hostname)
-    return hosts
 
 
 assert MAX_MESSAGE_BYTES < SOCKET_MAX_BYTES

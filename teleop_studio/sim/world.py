@@ -16,7 +16,7 @@ with quiet_c_output():  # the import prints pybullet's build banner
     from pybullet_utils.bullet_client import BulletClient
 
 from teleop_studio.errors import InvalidCommandError, SceneError
-from teleop_studio.geometry import transform_from_pos_quat_wxyz, wxyz_from_xyzw
+from teleop_studio.geometry import transform_from_pos_quat_wxyz, wxyz_from_xyzw, xyzw_from_wxyz
 from teleop_studio.robot.description import ARM_SIDES, ArmSide, BaxterDescription, load_baxter
 from teleop_studio.robot.interface import Robot
 from teleop_studio.robot.limits import checked_joint_targets
@@ -87,7 +87,7 @@ class SimWorld(Robot):
             self._gripper_closed[side] = False
         for spec in self.scene.objects:
             self.client.resetBasePositionAndOrientation(
-                self.object_ids[spec.name], list(spec.position_m), [*spec.quat_wxyz[1:], spec.quat_wxyz[0]]
+                self.object_ids[spec.name], list(spec.position_m), list(xyzw_from_wxyz(np.asarray(spec.quat_wxyz)))
             )
             self.client.resetBaseVelocity(self.object_ids[spec.name], [0, 0, 0], [0, 0, 0])
         self.sim_time_s = 0.0

@@ -34,7 +34,7 @@ def test_console_renders_and_estop_latches_until_a_token_holder_resets(studio: S
     page.wait_for_function(
         "() => [...document.querySelectorAll('button')].some(b => b.textContent.includes('E-STOP'))", timeout=20_000
     )
-    _wait(lambda: studio.console._frames_sent["cloud"] > 0, timeout_s=20.0)
+    _wait(lambda: studio.console.frames_sent()["cloud"] > 0, timeout_s=20.0)
     time.sleep(1.5)  # let the cloud and the meshes reach the canvas
     import cv2
 
