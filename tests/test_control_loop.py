@@ -134,3 +134,37 @@ def test_bench_loop_smoke_reports_rate_and_latency(world):
     flat = bench_loop(duration_s=0.3, world=world, on_tick=lambda s: ticks.append(s.tick)).as_flat_dict()
     assert flat["loop_hz"] > 0 and flat["ik_input_hz"] > 0 and ticks
     assert 0 < flat["ik_input_to_command_ms_p50"] <= flat["ik_input_to_command_ms_p99"]
+
+
+def test_a_failing_tick_latches_the_estop_and_reports_instead_of_killing_the_thread(world):
+    world.reset()
+    source = SlotSource("scripted")
+    loop = ControlLoop(world, source, IkRetargeter(), LoopConfig(rate_hz=120.0))
+
+    def broken_hook(status) -> None:
+        raise RuntimeError("renderer went away")
+
+    loop.on_tick = broken_hook
+    loop.start()
+    try:
+        deadline = time.monotonic() + 5.0
+        while loop.thread_alive() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        alive, error = loop.health()
+        assert not alive and error is not None and "STOPPED" in error and "renderer went away" in error
+        assert loop.gate.estopped
+    finally:
+        loop.stop()
+
+
+def test_gizmo_drags_while_released_do_not_replay_as_a_walk():
+    from teleop_studio.operators.gizmo import GizmoSource
+
+    gizmo = GizmoSource(clock=lambda: 0.0)
+    far = np.array([1.0, -0.5, 1.0])
+    gizmo.set_hand_target("right", far, np.array([1.0, 0, 0, 0]))
+    np.testing.assert_allclose(gizmo.latest().right.grip.position_m, far)  # released: report the handle as is
+    gizmo.set_deadman("right", True)
+    gizmo.set_hand_target("right", far + [0.1, 0, 0], np.array([1.0, 0, 0, 0]))
+    step = gizmo.latest().right.grip.position_m - far
+    assert 0.0 < step[0] <= gizmo.max_step_m + 1e-12  # held: walk toward the handle in bounded steps

@@ -175,3 +175,22 @@ def test_any_input_gives_a_finite_command_within_limits(pos, quat, squeeze, prop
         assert q.shape == (7,) and np.isfinite(q).all()
         assert (q >= SPEC.lower_rad).all() and (q <= SPEC.upper_rad).all()
         assert isinstance(d.command.gripper_closed, bool)
+
+
+def test_estop_holds_where_the_arm_is_not_where_it_was_told_to_go(gate):
+    v = admit_right(gate, frame(0, 0.0), 0.0)
+    gate.decide("right", v, arm_state(), 0.0, SPEC.neutral_rad + 0.01, False)  # a command ahead of the arm
+    measured = SPEC.neutral_rad + 0.004  # the arm lags its target
+    gate.estop("test")
+    v = admit_right(gate, frame(1, DT), DT)
+    d = gate.decide("right", v, arm_state(measured), DT, SPEC.upper_rad, False)
+    assert d.status == "estop"
+    np.testing.assert_allclose(d.command.q_target_rad, measured)
+
+
+def test_forgetting_commands_also_forgets_the_gripper(gate):
+    v = admit_right(gate, frame(0, 0.0), 0.0)
+    assert gate.decide("right", v, arm_state(), 0.0, SPEC.neutral_rad, True).command.gripper_closed
+    gate.forget_command()  # a scene reset opened the grippers
+    v = admit_right(gate, frame(1, DT, squeeze=0.0), DT)
+    assert not gate.decide("right", v, arm_state(), DT).command.gripper_closed

@@ -186,6 +186,7 @@ class ControlLoop:
             try:
                 if now >= next_tick:
                     self.tick()
+                    self._consecutive_failures = 0
                     next_tick += self.period_s
                     if self.clock() > next_tick + self.period_s:  # overran a whole period: re-phase, don't burst
                         next_tick = self.clock() + self.period_s
@@ -194,7 +195,6 @@ class ControlLoop:
                     self._control_pass(self.clock())
                 elif not self.config.wake_on_input:
                     self._stop.wait(next_tick - now)
-                self._consecutive_failures = 0
             except Exception as exc:  # noqa: BLE001 - a dying loop thread would leave the robot unwatched
                 self._on_failure(exc)
                 next_tick = self.clock() + self.period_s
