@@ -80,11 +80,11 @@ def run(cmd: object) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     args = sys.argv[1:] if argv is None else list(argv)
-    if args and args[0] == "bench":  # two-level commands: `teleop-studio bench <which>`
-        cmd = tyro.extras.subcommand_cli_from_dict(BENCHES, args=args[1:], prog="teleop-studio bench")
-    else:
-        cmd = tyro.extras.subcommand_cli_from_dict(COMMANDS, args=args, prog="teleop-studio")
-    try:
+    try:  # configs validate themselves while tyro builds them, so parsing can raise our errors too
+        if args and args[0] == "bench":  # two-level commands: `teleop-studio bench <which>`
+            cmd = tyro.extras.subcommand_cli_from_dict(BENCHES, args=args[1:], prog="teleop-studio bench")
+        else:
+            cmd = tyro.extras.subcommand_cli_from_dict(COMMANDS, args=args, prog="teleop-studio")
         run(cmd)
     except TeleopError as exc:
         print(f"teleop-studio: error: {exc}", file=sys.stderr)

@@ -35,6 +35,8 @@ SNAPSHOT_HZ = 60.0
 
 @dataclass(frozen=True)
 class ServeConfig:
+    """Start the simulation, the control loop, the sensors, the console and the headset gateway."""
+
     scene: SceneName = "pick_and_place"
     retargeter: str = "ik"
     source: Literal["webxr", "gizmo", "replay"] = "webxr"
