@@ -44,16 +44,63 @@ class BenchLoopCommand:
     quick: bool = False
 
 
+@dataclass(frozen=True)
+class BenchRecordCommand:
+    """The control loop's rate with and without the MCAP recorder taking every stream; write rate and CPU."""
+
+    json: Path | None = None
+    duration_s: float = 5.0
+    quick: bool = False
+
+
+@dataclass(frozen=True)
+class ReplayCommand:
+    """Play a recorded session (MCAP) back: its operator drives the simulated robot again in the console."""
+
+    file: tyro.conf.Positional[Path]
+    loop: bool = False
+    summary_only: bool = False  # print what the file holds (recovering a truncated file) and exit
+    console_port: int = 8080
+    headset_port: int = 8443
+    sensors: bool = True
+    duration_s: float | None = None
+
+
+@dataclass(frozen=True)
+class SynthCorrespondenceCommand:
+    """Synthetic demonstrators and a trainer -> correspondence sessions in the console's MCAP format."""
+
+    out: Path
+    demonstrators: int = 11
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class SynthHelp:
+    """Synthetic data: `teleop-studio synth correspondence --out DIR`."""
+
+
 from teleop_studio.serve import ServeConfig  # noqa: E402  (a config dataclass; cheap to import)
 
 
 @dataclass(frozen=True)
 class BenchHelp:
-    """Benchmarks: `teleop-studio bench {sim,loop} --json FILE`."""
+    """Benchmarks: `teleop-studio bench {sim,loop,record} --json FILE`."""
 
 
-COMMANDS: dict[str, Callable[..., object]] = {"serve": ServeConfig, "demo": DemoCommand, "bench": BenchHelp}
-BENCHES: dict[str, Callable[..., object]] = {"sim": BenchSimCommand, "loop": BenchLoopCommand}
+COMMANDS: dict[str, Callable[..., object]] = {
+    "serve": ServeConfig,
+    "replay": ReplayCommand,
+    "demo": DemoCommand,
+    "bench": BenchHelp,
+    "synth": SynthHelp,
+}
+SYNTHS: dict[str, Callable[..., object]] = {"correspondence": SynthCorrespondenceCommand}
+BENCHES: dict[str, Callable[..., object]] = {
+    "sim": BenchSimCommand,
+    "loop": BenchLoopCommand,
+    "record": BenchRecordCommand,
+}
 
 
 def run(cmd: object) -> None:
@@ -70,6 +117,26 @@ def run(cmd: object) -> None:
         from teleop_studio.bench.sim import main_bench_sim
 
         main_bench_sim(cmd)
+    elif isinstance(cmd, SynthCorrespondenceCommand):
+        from teleop_studio.data.synthetic_correspondence import generate_correspondence
+        from teleop_studio.data.synthetic_mcap import write_dataset_mcap
+
+        print(f"generating {cmd.demonstrators} synthetic demonstrators (seed {cmd.seed}); the data is SYNTHETIC")
+        data = generate_correspondence(n_demonstrators=cmd.demonstrators, seed=cmd.seed)
+        paths = write_dataset_mcap(data, cmd.out)
+        right, left = data.sample_count("right"), data.sample_count("left")
+        print(f"wrote {len(paths)} sessions to {cmd.out}: {right} right-arm and {left} left-arm samples at 40 Hz")
+    elif isinstance(cmd, ReplayCommand):
+        from teleop_studio.replay_cli import main_replay
+
+        main_replay(cmd)
+    elif isinstance(cmd, BenchRecordCommand):
+        from teleop_studio.bench.record import bench_record
+        from teleop_studio.bench.report import machine_info, print_table, write_json
+
+        results = {**machine_info(), **bench_record(1.5 if cmd.quick else cmd.duration_s)}
+        print_table("bench record (real 120 Hz loop; all streams at the studio's rates)", results)
+        write_json(cmd.json, results)
     elif isinstance(cmd, BenchLoopCommand):
         from teleop_studio.bench.loop_cli import main_bench_loop
 
@@ -83,6 +150,8 @@ def main(argv: list[str] | None = None) -> None:
     try:  # configs validate themselves while tyro builds them, so parsing can raise our errors too
         if args and args[0] == "bench":  # two-level commands: `teleop-studio bench <which>`
             cmd = tyro.extras.subcommand_cli_from_dict(BENCHES, args=args[1:], prog="teleop-studio bench")
+        elif args and args[0] == "synth":
+            cmd = tyro.extras.subcommand_cli_from_dict(SYNTHS, args=args[1:], prog="teleop-studio synth")
         else:
             cmd = tyro.extras.subcommand_cli_from_dict(COMMANDS, args=args, prog="teleop-studio")
         run(cmd)

@@ -11,6 +11,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import viser
@@ -29,6 +30,8 @@ from teleop_studio.console.panels import (
 from teleop_studio.console.scene_view import CloudView, ObjectsView, OperatorView, RobotView
 from teleop_studio.console.viser_guard import allow_hostnames, install_viser_origin_guard, rejected_handshakes
 from teleop_studio.control.loop import ControlLoop
+from teleop_studio.data import Recorder, RecorderStats
+from teleop_studio.errors import TeleopError
 from teleop_studio.geometry import quat_wxyz_from_matrix, transform_from_pos_quat_wxyz
 from teleop_studio.latest import LatestValue
 from teleop_studio.models.registry import RETARGETERS, make_retargeter
@@ -43,6 +46,15 @@ from teleop_studio.types import SensorSnapshot
 
 # The operator is drawn standing behind Baxter, facing the same way, so hand motions read like robot motions.
 T_WORLD_OPERATOR = np.array([[1.0, 0, 0, -0.6], [0, 1.0, 0, 0], [0, 0, 1.0, 0], [0, 0, 0, 1.0]])
+
+
+@dataclass(frozen=True)
+class RecordingControls:
+    """What the record button may call; ``serve`` owns the recorder and what goes into it."""
+
+    start: Callable[[], Path]
+    stop: Callable[[], RecorderStats]
+    recorder: Recorder
 
 
 @dataclass(frozen=True)
@@ -64,9 +76,10 @@ class Console:
         snapshots: LatestValue[SensorSnapshot],
         rig: SensorRig | None,
         access: ControlAccess,
+        recording: RecordingControls | None = None,
     ):
         self.config, self.loop, self.sources, self.gizmo = config, loop, sources, gizmo
-        self.snapshots, self.rig, self.access = snapshots, rig, access
+        self.snapshots, self.rig, self.access, self.recording = snapshots, rig, access, recording
         self.T_world_base = T_world_base
         install_viser_origin_guard()
         allow_hostnames(reachable_hosts(config.host))
@@ -90,6 +103,7 @@ class Console:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._redraw_forever, name="teleop-console", daemon=True)
         self._frames_sent = {"cloud": 0, "wrist": 0}
+        self._recording_note = ""
 
     @property
     def port(self) -> int:
@@ -127,6 +141,9 @@ class Console:
 
         p.reset_estop.on_click(guarded(may, self._refuse, lambda e: self.loop.request_reset_estop()))
         p.reset_scene.on_click(guarded(may, self._refuse, lambda e: self.loop.request_scene_reset()))
+        if self.recording is not None:
+            p.record.disabled = False
+            p.record.on_click(guarded(may, self._refuse, self._toggle_recording))
 
         def choose_source(event: viser.GuiEvent) -> None:
             self._accepted["source"] = p.source.value
@@ -141,6 +158,21 @@ class Console:
         for side in ("left", "right"):
             p.gizmo_deadman[side].on_update(guarded(may, self._refuse, self._set_gizmo_flag(side, "deadman")))
             p.gizmo_gripper[side].on_update(guarded(may, self._refuse, self._set_gizmo_flag(side, "gripper")))
+
+    def _toggle_recording(self, event: viser.GuiEvent) -> None:
+        assert self.recording is not None
+        try:
+            if self.recording.recorder.recording:
+                stats = self.recording.stop()
+                self._recording_note = f"saved {stats.path} ({sum(stats.written.values())} messages)"
+                self.panels.record.label = "Start recording"
+            else:
+                path = self.recording.start()
+                self._recording_note = f"recording to {path}"
+                self.panels.record.label = "Stop recording"
+        except TeleopError as exc:  # an unwritable or full disk is reported; the robot is not affected
+            self._recording_note = f"recording failed: {exc}"
+            self.panels.record.label = "Start recording"
 
     def _on_connect(self, client: viser.ClientHandle) -> None:
         panel = build_access_panel(client)
@@ -261,6 +293,7 @@ class Console:
         p.reset_estop.disabled = not latched
         p.estop.label = "E-STOP LATCHED" if latched else "E-STOP"
         extra = {
+            "recording": self._recording_status(),
             "console frames sent": f"cloud {self._frames_sent['cloud']}, wrist {self._frames_sent['wrist']}",
             "refused console handshakes (foreign Origin)": str(rejected_handshakes()),
         }
@@ -268,6 +301,19 @@ class Console:
         if error is not None or not alive:
             text = f"**CONTROL LOOP {'DOWN' if not alive else 'FAULT'}**: {error or 'not running'}\n\n{text}"
         p.status.content = text
+
+    def _recording_status(self) -> str:
+        if self.recording is None:
+            return "not available"
+        stats = self.recording.recorder.stats()
+        error = self.recording.recorder.error
+        state = (
+            f"ON ({sum(stats.written.values())} written, {stats.messages_dropped} dropped)"
+            if stats.recording
+            else "off"
+        )
+        note = f"; {self._recording_note}" if self._recording_note else ""
+        return f"{state}{note}" + (f"; ERROR: {error}" if error is not None else "")
 
     def _redraw_sensors(self, seen: dict[str, int]) -> None:
         assert self.rig is not None

@@ -58,9 +58,7 @@ def build_panels(
         src = gui.add_dropdown("Input source", options=tuple(sources), initial_value=source)
         ret = gui.add_dropdown("Retargeter", options=tuple(retargeters), initial_value=retargeter)
         reset_scene = gui.add_button("Reset scene")
-        record = gui.add_button(
-            "Start recording", disabled=True, hint="recording arrives with the demonstrations issue"
-        )
+        record = gui.add_button("Start recording", disabled=True, hint="one MCAP file per session (Foxglove schemas)")
     with gui.add_folder("Gizmos (input source 'gizmo')"):
         deadman = {s: gui.add_checkbox(f"{s} deadman (hold to move)", initial_value=False) for s in ("left", "right")}
         gripper = {s: gui.add_checkbox(f"{s} gripper closed", initial_value=False) for s in ("left", "right")}

@@ -88,6 +88,7 @@ class ControlLoop:
         gate: SafetyGate | None = None,
         clock: Callable[[], float] = time.monotonic,
         on_tick: TickHook | None = None,
+        on_frame: Callable[[OperatorFrame], None] | None = None,
     ):
         self.config = config or LoopConfig()
         self.period_s = 1.0 / self.config.rate_hz
@@ -101,6 +102,7 @@ class ControlLoop:
         self.gate = gate or SafetyGate(GateConfig(control_period_s=self.period_s))
         self.clock = clock
         self.on_tick = on_tick
+        self.on_frame = on_frame  # called on the loop thread with every new operator frame it reads (recording)
         self.timer = StageTimer(time.perf_counter)
         self._requests: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
         self._lock = threading.Lock()
@@ -146,6 +148,10 @@ class ControlLoop:
     def robot_state(self) -> RobotState:
         with self._lock:
             return self._state
+
+    def last_decisions(self) -> dict[ArmSide, GateDecision]:
+        """This tick's gate decisions (verdict + the command sent); for ``on_tick`` hooks on the loop thread."""
+        return dict(self._decisions)
 
     def last_frame(self) -> OperatorFrame | None:
         """The newest operator frame the loop has read (for display; a reference swap, safe to read)."""
@@ -246,6 +252,8 @@ class ControlLoop:
             assert frame is not None
             self._input_rate.mark(frame.t_s)
             self._last_frame = frame
+            if self.on_frame is not None:
+                self.on_frame(frame)
         with self.timer.section("admit"):
             verdicts = self.gate.admit(frame, now)
         for side in self.config.sides:

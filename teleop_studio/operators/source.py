@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import threading
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 
 from teleop_studio.types import OperatorFrame
 
@@ -26,12 +27,22 @@ class LatestFrameSlot:
         self._new = threading.Event()
         self._frame: OperatorFrame | None = None
         self._writes = 0
+        self._tap: Callable[[OperatorFrame], None] | None = None
 
     def put(self, frame: OperatorFrame) -> None:
         with self._lock:
             self._frame = frame
             self._writes += 1
+            tap = self._tap
         self._new.set()
+        if tap is not None:
+            tap(frame)
+
+    def set_tap(self, tap: Callable[[OperatorFrame], None] | None) -> None:
+        """Also hand every frame put to ``tap`` (on the producer's thread; it must not block): the
+        recorder sees every sample, including ones a newer sample supersedes before the loop reads it."""
+        with self._lock:
+            self._tap = tap
 
     def latest(self) -> OperatorFrame | None:
         with self._lock:
