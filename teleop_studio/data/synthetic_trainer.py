@@ -18,7 +18,7 @@ from scipy.signal import lfilter
 
 from teleop_studio.data.synthetic_humans import ArmPosture, smooth_noise
 from teleop_studio.robot.description import ArmSpec, BaxterDescription
-from teleop_studio.robot.fast_kinematics import parse_joints
+from teleop_studio.robot.fast_kinematics import fold_arm_chain
 
 _SHOULDER, _ELBOW, _WRIST = 1, 3, 5  # s1, e1 and w1 joint origins: Baxter's shoulder, elbow and wrist
 
@@ -52,23 +52,11 @@ class ArmPointKinematics:
     """Batched numpy FK of one Baxter arm: every joint's origin and axis, and the tool-tip pose."""
 
     def __init__(self, description: BaxterDescription, spec: ArmSpec):
-        by_child = {j.child: j for j in parse_joints(description.source_urdf.read_text())}
-        chain, link = [], spec.ee_link
-        while link != description.base_link:
-            chain.append(by_child[link])
-            link = by_child[link].parent
-        origins, axes, pending = [], [], np.eye(4)
-        for joint in reversed(chain):
-            pending = pending @ joint.T_parent_joint
-            if joint.kind in ("revolute", "continuous"):
-                origins.append(pending)
-                axes.append(joint.axis)
-                pending = np.eye(4)
-        assert len(origins) == 7, len(origins)
+        chain = fold_arm_chain(description, spec)
         self.spec = spec
-        self._origins = np.stack(origins)  # (7, 4, 4)
-        self._axes = np.stack(axes)  # (7, 3)
-        self._T_last_tip = pending
+        self._origins = np.stack(chain.origins)  # (7, 4, 4)
+        self._axes = np.stack(chain.axes)  # (7, 3)
+        self._T_last_tip = chain.T_last_tip
 
     def forward(self, q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(B, 7) -> joint origins (B, 7, 3), world joint axes (B, 7, 3), T_base_tip (B, 4, 4)."""

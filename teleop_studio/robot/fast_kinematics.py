@@ -90,6 +90,35 @@ class NumpyTreeKinematics:
         return frames
 
 
+@dataclass(frozen=True)
+class FoldedArmChain:
+    """One arm from the base to its tool tip as seven "fixed origin, then rotate about an axis" steps."""
+
+    joint_names: tuple[str, ...]
+    origins: tuple[np.ndarray, ...]  # (7,) of (4, 4): fixed joints folded into the next moving joint
+    axes: tuple[np.ndarray, ...]  # (7,) of (3,) unit axes in each joint's own frame
+    T_last_tip: np.ndarray  # (4, 4) fixed offset from the last moving joint to the tip
+
+
+def fold_arm_chain(description: BaxterDescription, spec: ArmSpec) -> FoldedArmChain:
+    by_child = {j.child: j for j in parse_joints(description.source_urdf.read_text())}
+    chain, link = [], spec.ee_link
+    while link != description.base_link:
+        chain.append(by_child[link])
+        link = by_child[link].parent
+    origins, axes, names = [], [], []
+    pending = np.eye(4)
+    for joint in reversed(chain):
+        pending = pending @ joint.T_parent_joint
+        if joint.kind in ("revolute", "continuous"):
+            origins.append(pending)
+            axes.append(joint.axis)
+            names.append(joint.name)
+            pending = np.eye(4)
+    assert tuple(names) == spec.joint_names, (names, spec.joint_names)
+    return FoldedArmChain(tuple(names), tuple(origins), tuple(axes), pending)
+
+
 class SerialChainFk:
     """FK and geometric Jacobian (base frame, linear rows first) of one arm's tool tip.
 
@@ -98,24 +127,8 @@ class SerialChainFk:
     """
 
     def __init__(self, description: BaxterDescription, spec: ArmSpec):
-        by_child = {j.child: j for j in parse_joints(description.source_urdf.read_text())}
-        chain, link = [], spec.ee_link
-        while link != description.base_link:
-            chain.append(by_child[link])
-            link = by_child[link].parent
-        self._origins: list[np.ndarray] = []  # (4, 4) fixed transform before each moving joint
-        self._axes: list[np.ndarray] = []  # (3,) unit axis of each moving joint, in its own frame
-        names = []
-        pending = np.eye(4)
-        for joint in reversed(chain):
-            pending = pending @ joint.T_parent_joint
-            if joint.kind in ("revolute", "continuous"):
-                self._origins.append(pending)
-                self._axes.append(joint.axis)
-                names.append(joint.name)
-                pending = np.eye(4)
-        self._T_last_tip = pending  # (4, 4) fixed offset from the last joint to the tip
-        assert tuple(names) == spec.joint_names, (names, spec.joint_names)
+        chain = fold_arm_chain(description, spec)
+        self._origins, self._axes, self._T_last_tip = chain.origins, chain.axes, chain.T_last_tip
 
     def forward_and_jacobian(self, q_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(7,) joints -> T_base_tip (4, 4) and J (6, 7)."""

@@ -46,7 +46,8 @@ def _move(headset: EmulatedHeadset, start: np.ndarray, delta: np.ndarray, steps:
         time.sleep(0.04)
 
 
-def test_grip_held_motion_moves_the_gripper_release_and_close_hold(studio: Studio, headset_page) -> None:
+def _engaged_headset(studio: Studio, headset_page) -> EmulatedHeadset:
+    """The headset page connected and in VR, the right controller at START_XR with the grip held."""
     page = headset_page(studio.gateway.url)
     page.wait_for_function("() => document.getElementById('connection').textContent === 'connected'", timeout=10_000)
     headset = EmulatedHeadset(page)
@@ -54,6 +55,11 @@ def test_grip_held_motion_moves_the_gripper_release_and_close_hold(studio: Studi
     headset.set_controller_pose("right", START_XR.tolist())
     headset.set_button("right", "squeeze", 1.0)
     _wait(lambda: studio.loop.status().arms["right"].status == "active", what="right arm active with the grip held")
+    return headset
+
+
+def test_grip_held_motion_moves_the_gripper_release_and_close_hold(studio: Studio, headset_page) -> None:
+    headset = _engaged_headset(studio, headset_page)
     time.sleep(0.3)
     before = _ee(studio)
 
@@ -82,13 +88,7 @@ def test_grip_held_motion_moves_the_gripper_release_and_close_hold(studio: Studi
 
 
 def test_hidden_page_holds_the_arm_within_the_watchdog(studio: Studio, headset_page) -> None:
-    page = headset_page(studio.gateway.url)
-    page.wait_for_function("() => document.getElementById('connection').textContent === 'connected'", timeout=10_000)
-    headset = EmulatedHeadset(page)
-    headset.enter_vr()
-    headset.set_controller_pose("right", START_XR.tolist())
-    headset.set_button("right", "squeeze", 1.0)
-    _wait(lambda: studio.loop.status().arms["right"].status == "active", what="right arm active with the grip held")
+    headset = _engaged_headset(studio, headset_page)
     headset.hide_page()
     t_hidden = studio.loop.status().sim_time_s
     _wait(lambda: studio.loop.status().arms["right"].status == "hold_stale", timeout_s=3.0, what="stale hold")
