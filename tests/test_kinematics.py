@@ -63,3 +63,18 @@ def test_ik_reaches_a_reachable_pose_within_limits():
     result = solve_ik(kin, kin.forward(q_true), kin.spec.neutral_rad, max_iterations=300)
     assert result.position_error_m < 1e-3
     assert np.all(result.q_rad >= kin.spec.lower_rad) and np.all(result.q_rad <= kin.spec.upper_rad)
+
+
+def test_rotation_error_is_the_axis_angle_including_half_turns():
+    from teleop_studio.geometry import matrix_from_quat_wxyz
+    from teleop_studio.robot.ik import rotation_error
+
+    rng = np.random.default_rng(5)
+    for angle in (0.0, 0.3, 2.0, np.pi - 1e-7, np.pi):
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        R = matrix_from_quat_wxyz(np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * axis]))
+        e = rotation_error(np.eye(3), R)
+        assert np.linalg.norm(e) == pytest.approx(angle, abs=1e-6)
+        if angle > 0:
+            assert abs(abs(float(e @ axis)) - angle) < 1e-5  # along the axis (either sign at exactly pi)

@@ -31,6 +31,7 @@ from teleop_studio.geometry import matrix_from_quat_wxyz
 from teleop_studio.models.retargeter import Retargeter, RetargetOutput
 from teleop_studio.robot.description import ARM_SIDES, ArmSide, BaxterDescription, load_baxter
 from teleop_studio.robot.fast_kinematics import SerialChainFk
+from teleop_studio.robot.ik import rotation_error
 from teleop_studio.types import ArmState, OperatorFrame
 
 _MAX_STEP_RAD = 0.2  # per DLS iteration: far goals are walked to, not jumped to
@@ -63,17 +64,6 @@ class IkRetargeterConfig:
     def R_base_operator(self) -> np.ndarray:
         c, s = math.cos(self.yaw_base_operator_rad), math.sin(self.yaw_base_operator_rad)
         return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _rotation_error(R_now: np.ndarray, R_goal: np.ndarray) -> np.ndarray:
-    """Axis-angle (3,) taking R_now to R_goal, base frame."""
-    R_err = R_goal @ R_now.T
-    angle = math.acos(max(-1.0, min(1.0, (np.trace(R_err) - 1.0) / 2.0)))
-    axis = np.array([R_err[2, 1] - R_err[1, 2], R_err[0, 2] - R_err[2, 0], R_err[1, 0] - R_err[0, 1]])
-    s = float(np.linalg.norm(axis))
-    if s < 1e-9:
-        return np.zeros(3) if angle < 1e-6 else 0.5 * axis
-    return axis / s * angle
 
 
 @dataclass
@@ -136,7 +126,7 @@ class IkRetargeter(Retargeter):
         q = q_seed.copy()
         for _ in range(cfg.iterations):
             T, J = fk.forward_and_jacobian(q)
-            e = np.concatenate([T_goal[:3, 3] - T[:3, 3], _rotation_error(T[:3, :3], T_goal[:3, :3])]) * w  # (6,)
+            e = np.concatenate([T_goal[:3, 3] - T[:3, 3], rotation_error(T[:3, :3], T_goal[:3, :3])]) * w  # (6,)
             if np.linalg.norm(e) < 1e-5:
                 break
             Jw = J * w[:, None]  # (6, 7)

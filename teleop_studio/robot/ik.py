@@ -7,6 +7,7 @@ a valid command.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,15 +25,21 @@ class IkResult:
     iterations: int
 
 
-def _rotation_error(R_now: np.ndarray, R_goal: np.ndarray) -> np.ndarray:
-    """Axis-angle vector (3,) rotating R_now onto R_goal, in the base frame."""
+def rotation_error(R_now: np.ndarray, R_goal: np.ndarray) -> np.ndarray:
+    """Axis-angle vector (3,) rotating R_now onto R_goal, in the base frame (both IK solvers use this)."""
     R_err = R_goal @ R_now.T
-    angle = np.arccos(np.clip((np.trace(R_err) - 1) / 2, -1.0, 1.0))
+    angle = math.acos(max(-1.0, min(1.0, (float(np.trace(R_err)) - 1.0) / 2.0)))
     axis = np.array([R_err[2, 1] - R_err[1, 2], R_err[0, 2] - R_err[2, 0], R_err[1, 0] - R_err[0, 1]])
-    s = np.linalg.norm(axis)
-    if s < 1e-9:
-        return np.zeros(3) if angle < 1e-6 else 0.5 * axis
-    return axis / s * angle
+    s = float(np.linalg.norm(axis))
+    if s > 1e-9:
+        return axis / s * angle
+    if angle < 1e-6:
+        return np.zeros(3)
+    # ~180 degrees: the skew part vanishes, but R_err = 2 a a^T - I, so the axis is a column of (R_err + I) / 2.
+    M = (R_err + np.eye(3)) / 2.0
+    i = int(np.argmax(np.diag(M)))
+    a = M[:, i] / math.sqrt(max(M[i, i], 1e-12))
+    return a / np.linalg.norm(a) * angle
 
 
 def solve_ik(
@@ -54,7 +61,7 @@ def solve_ik(
     it = 0
     for it in range(1, max_iterations + 1):  # noqa: B007 - the count is returned
         T = kin.forward(q)
-        e = np.concatenate([T_base_goal[:3, 3] - T[:3, 3], _rotation_error(T[:3, :3], T_base_goal[:3, :3])])  # (6,)
+        e = np.concatenate([T_base_goal[:3, 3] - T[:3, 3], rotation_error(T[:3, :3], T_base_goal[:3, :3])])  # (6,)
         pos_err, rot_err = float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))
         if pos_err < tolerance_m and rot_err < 10 * tolerance_m:
             break
