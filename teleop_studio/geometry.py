@@ -6,6 +6,8 @@ components anywhere else: call :func:`wxyz_from_xyzw` / :func:`xyzw_from_wxyz`.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -45,6 +47,8 @@ def quat_wxyz_from_matrix(rot: np.ndarray) -> np.ndarray:
     """(..., 3, 3) rotation matrices -> (..., 4) unit wxyz quaternions with w >= 0 (vectorized)."""
     rot = np.asarray(rot, dtype=np.float64)
     assert rot.shape[-2:] == (3, 3), rot.shape
+    if rot.shape == (3, 3):  # one matrix: plain floats are ~10x faster than the batched path (gateway, recorder)
+        return _quat_wxyz_from_one_matrix(rot)
     m = rot.reshape(-1, 3, 3)
     m00, m11, m22 = m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]
     # Four candidate (unnormalized) quaternions, one per largest component; pick the best conditioned one.
@@ -72,6 +76,22 @@ def quat_wxyz_from_matrix(rot: np.ndarray) -> np.ndarray:
     out /= np.linalg.norm(out, axis=-1, keepdims=True)
     out *= np.where(out[:, :1] < 0, -1.0, 1.0)
     return out.reshape(rot.shape[:-2] + (4,))
+
+
+def _quat_wxyz_from_one_matrix(m: np.ndarray) -> np.ndarray:
+    """Shepperd's method on one 3x3: the same choice of the best-conditioned component as the batched path."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = m.tolist()
+    traces = (1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22)
+    best = max(range(4), key=traces.__getitem__)
+    q = (
+        (traces[0], m21 - m12, m02 - m20, m10 - m01),
+        (m21 - m12, traces[1], m01 + m10, m02 + m20),
+        (m02 - m20, m01 + m10, traces[2], m12 + m21),
+        (m10 - m01, m02 + m20, m12 + m21, traces[3]),
+    )[best]
+    norm = math.sqrt(sum(c * c for c in q))
+    sign = -1.0 if q[0] < 0 else 1.0
+    return np.array([sign * c / norm for c in q])
 
 
 def transform_from_pos_quat_wxyz(pos: np.ndarray, quat_wxyz: np.ndarray) -> np.ndarray:

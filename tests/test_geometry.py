@@ -43,3 +43,11 @@ def test_matrix_matches_pybullet():
         rpy = rng.uniform(-3, 3, size=3)
         expected_rpy = np.array(p.getMatrixFromQuaternion(p.getQuaternionFromEuler(rpy.tolist()))).reshape(3, 3)
         np.testing.assert_allclose(rpy_to_matrix(rpy), expected_rpy, atol=1e-6)
+
+
+@settings(max_examples=60, derandomize=True)
+@given(quats)
+def test_single_and_batched_matrix_conversion_agree(q):
+    q = np.array(q) / np.linalg.norm(q)
+    R = matrix_from_quat_wxyz(q)
+    np.testing.assert_allclose(quat_wxyz_from_matrix(R), quat_wxyz_from_matrix(R[None])[0], atol=1e-12)
