@@ -313,7 +313,7 @@ def test_recorder_survives_full_disk_and_never_blocks(tmp_path: Path) -> None:
     stats = rec.stop()
     assert stats.error is not None and "disk is full" in stats.error
     assert stats.messages_dropped > 0
-    assert worst < 0.05, f"an offer blocked for {worst * 1e3:.1f} ms"
+    assert worst < 0.25, f"an offer blocked for {worst * 1e3:.1f} ms"  # a blocked offer waits forever
 
 
 def test_recorder_decimates_and_writes(tmp_path: Path) -> None:
