@@ -80,12 +80,20 @@ class SynthHelp:
     """Synthetic data: `teleop-studio synth correspondence --out DIR`."""
 
 
-from teleop_studio.serve import ServeConfig  # noqa: E402  (a config dataclass; cheap to import)
+from teleop_studio.bench.retarget_cli import BenchRetargetCommand  # noqa: E402  (configs only; cheap to import)
+from teleop_studio.evaluation.cli import EvaluateCorrespondenceCommand  # noqa: E402
+from teleop_studio.serve import ServeConfig  # noqa: E402
+from teleop_studio.trials.cli import TrialCommand  # noqa: E402
+
+
+@dataclass(frozen=True)
+class EvaluateHelp:
+    """Offline evaluation: `teleop-studio evaluate correspondence --data DIR --out OUT`."""
 
 
 @dataclass(frozen=True)
 class BenchHelp:
-    """Benchmarks: `teleop-studio bench {sim,loop,record} --json FILE`."""
+    """Benchmarks: `teleop-studio bench {sim,loop,record,retarget} --json FILE`."""
 
 
 COMMANDS: dict[str, Callable[..., object]] = {
@@ -94,17 +102,25 @@ COMMANDS: dict[str, Callable[..., object]] = {
     "demo": DemoCommand,
     "bench": BenchHelp,
     "synth": SynthHelp,
+    "evaluate": EvaluateHelp,
+    "trial": TrialCommand,
 }
+EVALUATES: dict[str, Callable[..., object]] = {"correspondence": EvaluateCorrespondenceCommand}
 SYNTHS: dict[str, Callable[..., object]] = {"correspondence": SynthCorrespondenceCommand}
 BENCHES: dict[str, Callable[..., object]] = {
     "sim": BenchSimCommand,
     "loop": BenchLoopCommand,
     "record": BenchRecordCommand,
+    "retarget": BenchRetargetCommand,
 }
+GROUPS: dict[str, dict[str, Callable[..., object]]] = {"bench": BENCHES, "synth": SYNTHS, "evaluate": EVALUATES}
 
 
 def run(cmd: object) -> None:
-    if isinstance(cmd, ServeConfig):
+    runner = getattr(cmd, "run", None)
+    if callable(runner):  # newer commands carry their own run(), which imports the work lazily
+        runner()
+    elif isinstance(cmd, ServeConfig):
         from teleop_studio.serve import serve
 
         serve(cmd)
@@ -148,10 +164,9 @@ def run(cmd: object) -> None:
 def main(argv: list[str] | None = None) -> None:
     args = sys.argv[1:] if argv is None else list(argv)
     try:  # configs validate themselves while tyro builds them, so parsing can raise our errors too
-        if args and args[0] == "bench":  # two-level commands: `teleop-studio bench <which>`
-            cmd = tyro.extras.subcommand_cli_from_dict(BENCHES, args=args[1:], prog="teleop-studio bench")
-        elif args and args[0] == "synth":
-            cmd = tyro.extras.subcommand_cli_from_dict(SYNTHS, args=args[1:], prog="teleop-studio synth")
+        if args and args[0] in GROUPS:  # two-level commands: `teleop-studio bench <which>`
+            group = GROUPS[args[0]]
+            cmd = tyro.extras.subcommand_cli_from_dict(group, args=args[1:], prog=f"teleop-studio {args[0]}")
         else:
             cmd = tyro.extras.subcommand_cli_from_dict(COMMANDS, args=args, prog="teleop-studio")
         run(cmd)
