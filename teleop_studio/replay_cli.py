@@ -7,6 +7,7 @@ from teleop_studio.errors import TeleopError
 
 
 def main_replay(cmd) -> None:  # cmd: cli.ReplayCommand
+    from teleop_studio.models.registry import RETARGETERS
     from teleop_studio.operators.recorded import RecordedFramesSource
     from teleop_studio.serve import ServeConfig, serve
 
@@ -24,8 +25,11 @@ def main_replay(cmd) -> None:  # cmd: cli.ReplayCommand
         raise TeleopError(f"{cmd.file} holds no operator frames to replay; record a session with an operator")
     scene = meta.scene
     source = RecordedFramesSource(frames, loop=cmd.loop)
+    retargeter = meta.retargeter if meta.retargeter in RETARGETERS else ServeConfig.retargeter
+    print(f"replaying through the {retargeter!r} retargeter (recorded with {meta.retargeter!r})")
     config = ServeConfig(
         scene=scene,  # type: ignore[arg-type]
+        retargeter=retargeter,
         source="webxr",
         console_port=cmd.console_port,
         headset_port=cmd.headset_port,

@@ -43,7 +43,8 @@ class ServeConfig:
     """Start the simulation, the control loop, the sensors, the console and the headset gateway."""
 
     scene: SceneName = "pick_and_place"
-    retargeter: str = "ik"
+    retargeter: str = "deep"  # the shipped deep correspondence model; "ik" is the clutch + IK baseline
+    model_dir: Path | None = None  # correspondence model files (<kind>_<arm>.pt/.joblib); default: the shipped ones
     source: Literal["webxr", "gizmo", "replay"] = "webxr"
     host: str = "127.0.0.1"
     console_port: int = 8080
@@ -114,7 +115,7 @@ class Studio:
         self.loop = ControlLoop(
             self.world,
             self.sources[initial_source],
-            make_retargeter(config.retargeter),
+            make_retargeter(config.retargeter, config.model_dir),
             LoopConfig(rate_hz=config.control_hz),
             on_tick=self._on_tick,
             on_frame=self._on_frame,
@@ -127,7 +128,7 @@ class Studio:
             self.rig = SensorRig(self.world.scene.objects, rig_config).start()
             self.rig.start_streaming()
         self.console = Console(
-            ConsoleConfig(host=config.host, port=config.console_port),
+            ConsoleConfig(host=config.host, port=config.console_port, model_dir=config.model_dir),
             self.world.scene,
             self.world.T_world_base,
             self.loop,

@@ -118,5 +118,5 @@ def test_trigger_closes_gripper_and_left_hand_drives_left_arm():
 
 def test_registry_lists_valid_names():
     assert make_retargeter("ik").name == "ik"
-    with pytest.raises(RetargetError, match=r"choose one of \['ik'\]"):
+    with pytest.raises(RetargetError, match=r"choose one of \[.*'deep'.*'ik'.*\]"):
         make_retargeter("mlp_v9")

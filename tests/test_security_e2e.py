@@ -24,7 +24,7 @@ from teleop_studio.types import ArmCommand
 
 @pytest.fixture
 def studio():
-    s = Studio(ServeConfig(source="webxr", console_port=0, headset_port=0, sensors=False))
+    s = Studio(ServeConfig(source="webxr", retargeter="ik", console_port=0, headset_port=0, sensors=False))
     received: list[ArmCommand] = []
     real_command = s.world.command
 

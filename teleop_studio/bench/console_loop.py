@@ -106,7 +106,7 @@ def bench_console_loop(
 ) -> ConsoleLoopBench:
     from teleop_studio.serve import ServeConfig, Studio
 
-    studio = Studio(ServeConfig(source="webxr", console_port=0, headset_port=0, sensors=True))
+    studio = Studio(ServeConfig(source="webxr", retargeter="ik", console_port=0, headset_port=0, sensors=True))
     synthetic = SlotSource("synthetic")
     studio.loop.request_source(synthetic)
     stop = threading.Event()

@@ -62,6 +62,7 @@ class ConsoleConfig:
     host: str = "127.0.0.1"
     port: int = 8080
     redraw_hz: float = 20.0
+    model_dir: Path | None = None  # where the retargeter dropdown loads correspondence models from (None: defaults)
 
 
 class Console:
@@ -151,7 +152,7 @@ class Console:
 
         def choose_retargeter(event: viser.GuiEvent) -> None:
             self._accepted["retargeter"] = p.retargeter.value
-            self.loop.request_retargeter(make_retargeter(p.retargeter.value))
+            self.loop.request_retargeter(make_retargeter(p.retargeter.value, self.config.model_dir))
 
         p.source.on_update(guarded(may, self._refuse, choose_source))
         p.retargeter.on_update(guarded(may, self._refuse, choose_retargeter))

@@ -15,10 +15,9 @@ import numpy as np
 
 from teleop_studio.data.synthetic_correspondence import ArmSession, CorrespondenceData
 from teleop_studio.errors import TeleopError
+from teleop_studio.models.correspondence.features import FEATURE_NAMES, features_from_poses
 
-INPUT_NAMES: tuple[str, ...] = tuple(
-    f"{hand}_{part}" for hand in ("left", "right") for part in ("dx", "dy", "dz", "qw", "qx", "qy", "qz")
-)
+INPUT_NAMES: tuple[str, ...] = FEATURE_NAMES
 SESSION_FIELDS: tuple[str, ...] = ("t_s", "headset", "left_controller", "right_controller", "q_rad")
 
 
@@ -63,9 +62,7 @@ def preprocess(
             )
     if n == 0:
         raise DatasetError(f"{name} ({side} arm): the session is empty; record at least one sample")
-    inputs = np.concatenate(
-        [left[:, :3] - headset[:, :3], left[:, 3:], right[:, :3] - headset[:, :3], right[:, 3:]], axis=1
-    )  # (T, 14)
+    inputs = features_from_poses(headset, left, right)  # (T, 14), the live path's features exactly
     assert inputs.shape == (n, 14), inputs.shape
     return DemonstratorArrays(name=name, side=side, inputs=inputs, targets_rad=q_rad.astype(np.float64))
 

@@ -223,7 +223,8 @@ def minimum_jerk_path(waypoints_m: np.ndarray, durations_s: np.ndarray, rate_hz:
 def random_hand_waypoints(
     rng: np.random.Generator, body: BodyModel, side: Side, start_m: np.ndarray, shoulder_m: np.ndarray, n: int
 ) -> np.ndarray:
-    """(n + 1, 3) wrist targets in front of the person within reach, starting at ``start_m``."""
+    """(n + 1, 3) wrist targets in front of the person within reach, starting at ``start_m``; mostly below the
+    shoulder, where the robot's table tasks are (a demonstration that never goes there cannot teach them)."""
     reach = body.reach_m
     points = [start_m]
     while len(points) <= n:
@@ -231,7 +232,7 @@ def random_hand_waypoints(
             [
                 rng.uniform(0.1, 0.95) * reach,
                 outward(side) * rng.uniform(-0.45, 0.55) * reach,
-                rng.uniform(-0.45, 0.65) * reach,
+                rng.uniform(-0.75, 0.4) * reach,  # down to table height: the tasks happen there
             ]
         )
         if 0.4 * reach < np.linalg.norm(rel) < 0.92 * reach:

@@ -109,13 +109,27 @@ class MirrorTargets:
     R_tip: np.ndarray
 
 
-# Baxter's tool z axis points out of the gripper, the grip's x axis along the hand; of the four such
-# alignments this one puts the human neutral pose mid-range on w0 and w2.
-# The gripper also pitches down 1 rad from the hand so Baxter's wrist sits bent (w1 ~ 1, as in its own
-# neutral) instead of at the w0/w2 singularity w1 = 0.
-_R_HAND_TIP = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]]) @ np.array(
-    [[np.cos(1.0), 0.0, np.sin(1.0)], [0.0, 1.0, 0.0], [-np.sin(1.0), 0.0, np.cos(1.0)]]
-)
+def _rot_y(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _rot_z(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def hand_to_tip_rotation(side: str) -> np.ndarray:
+    """The trainer's gripper orientation in the hand's frame (columns: the tool's axes in hand axes).
+
+    The tool's z axis points out of the gripper along the hand (x), pitched down 1 rad (Ry(-1)) so that a
+    level hand puts the gripper forward-and-down over the table, as a hand reaching for an object does.
+    The tool then rolls a quarter turn, outward-mirrored per arm, which keeps Baxter's wrist (w0, w2) away from
+    its joint limits and from flipping through the w1 = 0 singularity over the demonstrated range (measured
+    on the default data: w0/w2 spread ~0.3 rad; without the roll the wrist flips and spreads >1 rad).
+    """
+    align = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
+    return align @ _rot_y(-1.0) @ _rot_z(np.pi / 2 if side == "right" else -np.pi / 2)
 
 
 def baxter_segment_lengths_m(kin: ArmPointKinematics, q_rad: np.ndarray) -> tuple[float, float]:
@@ -141,7 +155,7 @@ def mirror_targets(human: ArmPosture, kin: ArmPointKinematics, trainer: TrainerM
     axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
     swivel = _rotations_about_many(axis, np.full(n, trainer.swivel_bias_rad))  # (T, 3, 3)
     elbow = shoulder + np.einsum("tij,tj->ti", swivel, elbow - shoulder)
-    return MirrorTargets(elbow_m=elbow, wrist_m=wrist, R_tip=human.R_hand @ _R_HAND_TIP)
+    return MirrorTargets(elbow_m=elbow, wrist_m=wrist, R_tip=human.R_hand @ hand_to_tip_rotation(kin.spec.side))
 
 
 def _rotations_about_many(axes: np.ndarray, angles: np.ndarray) -> np.ndarray:

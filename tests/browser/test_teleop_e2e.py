@@ -21,7 +21,7 @@ START_XR = np.array([0.2, 1.1, -0.3])  # WebXR: right hand in front of the opera
 
 @pytest.fixture
 def studio() -> Iterator[Studio]:
-    s = Studio(ServeConfig(source="webxr", console_port=0, headset_port=0, sensors=False)).start()
+    s = Studio(ServeConfig(source="webxr", retargeter="ik", console_port=0, headset_port=0, sensors=False)).start()
     yield s
     s.close()
 
