@@ -205,7 +205,7 @@ class Recorder:
     # -- writer thread ----------------------------------------------------------------------------------------
     def _run(self, writer: DemoWriter, q: queue.Queue[Any]) -> None:
         cpu0 = time.thread_time()
-        idle_wait_s = writer.config.flush_every_s / 2
+        idle_wait_s = (writer.config.flush_every_s or 1.0) / 2
         try:
             while True:
                 try:

@@ -51,13 +51,14 @@ class RecordingMetadata:
 
 @dataclass(frozen=True)
 class WriterConfig:
-    flush_every_s: float = 0.5  # wall time between chunk flushes: the most a kill -9 loses
+    flush_every_s: float | None = 0.5  # wall time between chunk flushes: the most a kill -9 loses; None: by size
+    # only (offline writers such as the synthetic data: the same messages then give the same bytes)
     chunk_size_bytes: int = 512 * 1024
     jpeg_quality: int = 85
     compression: Literal["zstd", "lz4", "none"] = "zstd"
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.flush_every_s <= 1.0:
+        if self.flush_every_s is not None and not 0.0 < self.flush_every_s <= 1.0:
             raise RecordingError(f"WriterConfig.flush_every_s must be in (0, 1] s, got {self.flush_every_s!r}")
         if self.chunk_size_bytes < 1024:
             raise RecordingError(f"WriterConfig.chunk_size_bytes must be >= 1024, got {self.chunk_size_bytes!r}")
@@ -163,6 +164,8 @@ class DemoWriter:
         self._guard(add)
 
     def _maybe_flush(self) -> None:
+        if self.config.flush_every_s is None:
+            return
         now = time.monotonic()
         if now - self._last_flush >= self.config.flush_every_s:
             self._mcap.flush()

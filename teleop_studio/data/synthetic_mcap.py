@@ -55,7 +55,7 @@ def write_session_mcap(demonstrator: Demonstrator, session: ArmSession, params: 
         },
     )
     joint_names = {s: description.arm(s).joint_names for s in ARM_SIDES}
-    with DemoWriter(path, metadata, joint_names, WriterConfig(compression="zstd")) as writer:
+    with DemoWriter(path, metadata, joint_names, WriterConfig(compression="zstd", flush_every_s=None)) as writer:
         for i, t in enumerate(session.t_s):
             t_s = _T0_S + float(t)
             frame = OperatorFrame(
