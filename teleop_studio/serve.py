@@ -7,6 +7,7 @@ state and send requests. Shutdown runs in reverse, on Ctrl-C or after ``duration
 
 from __future__ import annotations
 
+import logging
 import signal
 import sys
 import threading
@@ -23,6 +24,7 @@ from teleop_studio.control.status import LoopStatus
 from teleop_studio.data import Recorder, RecorderConfig, RecorderStats, RecordingMetadata, WriterConfig
 from teleop_studio.errors import TeleopError
 from teleop_studio.latest import LatestValue
+from teleop_studio.live_trials import LiveTrials
 from teleop_studio.models.registry import RETARGETERS, make_retargeter
 from teleop_studio.operators.gizmo import GizmoSource
 from teleop_studio.operators.replay import ReplaySource, load_vr_tracking_csv
@@ -120,6 +122,9 @@ class Studio:
             on_tick=self._on_tick,
             on_frame=self._on_frame,
         )
+        # Live trials need the pick-and-place scene's box and zone B; other scenes have none.
+        has_task = self.world.scene.target_object is not None and self.world.scene.target_zone is not None
+        self.trials: LiveTrials | None = LiveTrials(self.world, self.loop, self.recorder) if has_task else None
         self.loop.tick()  # a first status and state before anyone reads them
         self.access = ControlAccess(self.gateway.token)
         if config.sensors:
@@ -138,10 +143,14 @@ class Studio:
             self.rig,
             self.access,
             recording=RecordingControls(self.start_recording, self.stop_recording, self.recorder),
+            trials=self.trials,
         )
 
     def _on_tick(self, status: LoopStatus) -> None:
-        """Runs on the loop thread (the world's owner): record this tick, share the state at SNAPSHOT_HZ."""
+        """Runs on the loop thread (the world's owner): referee a live trial, record this tick, share the state
+        at SNAPSHOT_HZ."""
+        if self.trials is not None:
+            self.trials.on_tick(status)
         if self.recorder.recording:
             self._record_tick()
         if status.tick % self._ticks_per_snapshot:
@@ -283,6 +292,8 @@ class Studio:
 def serve(
     config: ServeConfig, extra_sources: dict[str, OperatorSource] | None = None, initial_source: str | None = None
 ) -> None:
+    # Trial outcomes, model builds and recorder problems are logged; show them in the terminal that ran serve.
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     studio = Studio(config, extra_sources, initial_source).start()
     if config.record is not None:
         print(f"recording to {studio.start_recording(config.record)}", flush=True)

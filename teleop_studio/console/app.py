@@ -28,12 +28,14 @@ from teleop_studio.console.panels import (
     status_markdown,
 )
 from teleop_studio.console.scene_view import CloudView, ObjectsView, OperatorView, RobotView
+from teleop_studio.console.trial_panel import TrialPanel
 from teleop_studio.console.viser_guard import allow_hostnames, install_viser_origin_guard, rejected_handshakes
 from teleop_studio.control.loop import ControlLoop
 from teleop_studio.data import Recorder, RecorderStats
 from teleop_studio.errors import TeleopError
 from teleop_studio.geometry import quat_wxyz_from_matrix, transform_from_pos_quat_wxyz
 from teleop_studio.latest import LatestValue
+from teleop_studio.live_trials import LiveTrials
 from teleop_studio.models.registry import RETARGETERS, make_retargeter
 from teleop_studio.net import reachable_hosts
 from teleop_studio.operators.gizmo import GizmoSource
@@ -78,6 +80,7 @@ class Console:
         rig: SensorRig | None,
         access: ControlAccess,
         recording: RecordingControls | None = None,
+        trials: LiveTrials | None = None,
     ):
         self.config, self.loop, self.sources, self.gizmo = config, loop, sources, gizmo
         self.snapshots, self.rig, self.access, self.recording = snapshots, rig, access, recording
@@ -100,6 +103,9 @@ class Console:
             status.retargeter if status else "ik",
         )
         self._wire(self.panels)
+        self.trial_panel = (
+            None if trials is None else TrialPanel(self.server, trials, scene, self.access.may_control, self._refuse)
+        )
         self._gizmo_handles = self._add_gizmo_handles()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._redraw_forever, name="teleop-console", daemon=True)
@@ -276,6 +282,8 @@ class Console:
 
     def _redraw(self, seen: dict[str, int]) -> None:
         self._redraw_status()  # first and on its own: a sensor failure must not freeze the safety display
+        if self.trial_panel is not None:
+            self.trial_panel.redraw()
         snapshot, version = self.snapshots.get()
         with self.server.atomic():
             if snapshot is not None and version != seen["snapshot"]:
