@@ -65,7 +65,8 @@ def recording(tmp_path_factory) -> Path:
 
 @pytest.mark.slow
 def test_every_stream_is_there_at_its_rate_in_time_order(recording: Path) -> None:
-    """Counts are within 2 % of what the sources produced: the recorder loses nothing. Whether the sources
+    """Counts are within 2 % of what the sources produced (the decimated cloud: at most what the camera made,
+    with nothing dropped): the recorder loses nothing. Whether the sources
     reach their nominal rates is a speed target and lives in `teleop-studio bench record`; here each stream
     only has to be alive (at least half its rate, so a loaded CI machine does not fail a correctness test)."""
     reader = DemoReader(recording)
@@ -78,14 +79,17 @@ def test_every_stream_is_there_at_its_rate_in_time_order(recording: Path) -> Non
         "/robot/left/command": PRODUCED["ticks"],
         "/robot/right/joint_states": PRODUCED["ticks"],
         "/gate/right": PRODUCED["ticks"],
-        "/sensors/head/cloud": min(PRODUCED["head"], 20.0 * SESSION_S),  # the recorder keeps the cloud at 20 Hz
+        "/sensors/head/cloud": PRODUCED["head"],  # decimated to <= 20 Hz by the recorder: checked below
         "/sensors/left_wrist/image": PRODUCED["wrist"],
         "/sensors/right_wrist/image": PRODUCED["wrist"],
     }
     for topic, rate in RATES_HZ.items():
         count, made = summary.counts.get(topic, 0), produced[topic]
-        assert abs(count - made) <= 0.02 * made, f"{topic}: recorded {count} of {made:.0f} produced"
-        assert made >= 0.5 * rate * SESSION_S, f"{topic}: the source produced only {made / SESSION_S:.1f} Hz"
+        if topic == "/sensors/head/cloud":  # kept at most every 50 ms, so the count depends on the frame timing;
+            assert count <= made, f"{topic}: recorded {count} > {made} produced"  # losses: messages_dropped == 0
+        else:
+            assert abs(count - made) <= 0.02 * made, f"{topic}: recorded {count} of {made:.0f} produced"
+        assert count >= 0.5 * rate * SESSION_S, f"{topic}: only {count / SESSION_S:.1f} Hz recorded"
         t = summary.log_times_ns[topic]
         assert np.all(np.diff(t) > 0), f"{topic} timestamps are not monotonic"
     meta = reader.metadata()
