@@ -25,8 +25,9 @@ from teleop_studio.sim.scripted_pick import pick_place_waypoints, run_waypoints
 from teleop_studio.sim.world import SimWorld
 from teleop_studio.trials.cli import TrialCommand, TrialCommandError
 from teleop_studio.trials.hand_motion import HandController, HandStyle
-from teleop_studio.trials.mental_model import MentalModel
+from teleop_studio.trials.mental_model import MentalModel, matrix_from_rotvec, rotvec_from_matrix
 from teleop_studio.trials.operator_body import OperatorBody, draw_tracks
+from teleop_studio.trials.operator_policy import Percept, TaskGeometry, TaskPolicy, grasp_turn_error
 from teleop_studio.trials.reference_retargeters import ConstantRetargeter
 from teleop_studio.trials.runner import TrialRun, TrialSpec, run_trial
 from teleop_studio.trials.schedule import plan_trials, run_trials
@@ -183,6 +184,40 @@ def test_mental_model_starts_as_identity_and_learns_a_gain():
     np.testing.assert_allclose(model.J, 2.0 * np.eye(3), atol=0.15)
 
 
+def test_rotation_vectors_round_trip():
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        r = rng.normal(size=3)
+        r *= rng.uniform(0.0, 3.1) / np.linalg.norm(r)
+        np.testing.assert_allclose(rotvec_from_matrix(matrix_from_rotvec(r)), r, atol=1e-6)
+
+
+def test_the_grasp_turn_error_is_the_tilt_and_the_yaw_modulo_a_quarter_turn():
+    R_goal = matrix_from_rotvec(np.array([np.pi, 0.0, 0.0]))  # pointing straight down
+    quarter = matrix_from_rotvec(np.array([0.0, 0.0, np.pi / 2])) @ R_goal  # fingers turned 90 deg: as good
+    np.testing.assert_allclose(grasp_turn_error(R_goal, quarter), 0.0, atol=1e-9)
+    tilted = matrix_from_rotvec(np.array([0.3, 0.0, 0.1])) @ R_goal
+    error = grasp_turn_error(R_goal, tilted)
+    np.testing.assert_allclose(grasp_turn_error(R_goal, matrix_from_rotvec(error) @ tilted), 0.0, atol=1e-9)
+    assert math.degrees(float(np.linalg.norm(error))) == pytest.approx(math.degrees(0.316), abs=0.1)
+
+
+def test_turning_the_gripper_upright_counts_as_progress_and_gates_the_descent():
+    R_goal = matrix_from_rotvec(np.array([np.pi, 0.0, 0.0]))
+    geometry = TaskGeometry(0.0, 0.03, (0.7, 0.0), (0.06, 0.06), grasp_R_world=R_goal)
+    policy = TaskPolicy(geometry)
+    box = np.array([0.7, -0.3, 0.03])
+    above = box + np.array([0.0, 0.0, 0.09])  # at the hover point, the tip not moving
+    for i in range(60):  # 30 s above the box, the gripper turning upright 1 degree every 0.5 s
+        tilt = math.radians(max(0.0, 40.0 - i))
+        seen = Percept(0.5 * i, above, box, R_tip=matrix_from_rotvec(np.array([tilt, 0.0, 0.0])) @ R_goal)
+        intent = policy.decide(0.5 * i, seen)
+        assert intent.gave_up is None, intent.gave_up
+        if math.degrees(tilt) > 10.0:
+            assert intent.phase == "reach"  # not down while tilted and still improving
+    assert policy.phase in ("descend", "close")
+
+
 def test_hand_strokes_are_minimum_jerk_and_a_clutch_cycle_releases_the_deadman():
     op = OPERATORS[1]
     body = OperatorBody(op.body, op.habit, draw_tracks(np.random.default_rng(1), op.habit, 5.0, 120.0, 0.3))
@@ -202,6 +237,11 @@ def test_hand_strokes_are_minimum_jerk_and_a_clutch_cycle_releases_the_deadman()
     assert not hand.engaged(20.2)
     hand.wrist_m(40.0)
     assert hand.engaged(40.0)
+    hand.turn(41.0, np.array([0.0, 0.0, 0.2]))  # a wrist turn, minimum-jerk, within the comfortable range
+    assert hand.busy(41.1)
+    np.testing.assert_allclose(hand.turn_rotvec(45.0), [0, 0, 0.2 * style.servo_gain], atol=1e-9)
+    hand.turn(46.0, np.array([0.0, 0.0, 5.0]))
+    assert np.linalg.norm(hand.turn_rotvec(50.0)) == pytest.approx(style.max_turn_rad)
 
 
 # -- schedule, table, CLI -------------------------------------------------------------------------------------
@@ -308,8 +348,10 @@ def test_the_ik_baseline_completes_trials():
 
 @pytest.mark.slow
 @pytest.mark.xfail(
-    reason="measured, not assumed: under the synthetic trainer's mirror mapping the gripper meets the table "
-    "tilted ~45 deg and the simulated operators knock the 2.5 x 6 cm box over or give up (see the runner's report)",
+    reason="measured, not assumed: with operators who turn the gripper upright, the trainer's mapping now "
+    "succeeds (5/10 at 30 s mean, ik,trainer,constant x 2 operators x 5) but is slower than the clutched ik "
+    "baseline (4/10 at 17 s): its mirror map turns the gripper only partly with the hand (orientation weight "
+    "0.3), so the operators spend 10-30 s turning the hand to its 57 deg limit before the first grasp (ik: 6-13 s)",
     strict=False,
 )
 def test_the_trainers_own_mapping_is_the_fastest():

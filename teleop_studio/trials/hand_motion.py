@@ -32,6 +32,8 @@ class HandStyle:
     servo_gain: float = 0.85  # fraction of the (predicted) error one stroke corrects
     motor_noise: float = 0.06  # endpoint scatter, std as a fraction of the stroke length
     motor_noise_floor_m: float = 0.0015
+    turn_speed_rad_s: float = 1.2  # mean angular speed of a wrist turn
+    max_turn_rad: float = 1.0  # how far the hand turns from its habitual orientation, at most
     comfort_reach: float = 0.92  # fraction of the arm's reach beyond which a clutching person re-clutches
     workspace_radius_m: float = 0.35  # the hand stays within this of the neutral pose
 
@@ -63,6 +65,10 @@ class HandController:
         self._history: deque[tuple[float, np.ndarray]] = deque()
         self._last_wrist = start.copy()
         self.clutch_cycles = 0
+        # The hand's turn away from its habitual orientation (rotation vector, operator frame), played as
+        # minimum-jerk turns; a turn goes with the strokes, it does not wait for them.
+        self._turn: tuple[float, float, np.ndarray, np.ndarray] = (0.0, 0.0, np.zeros(3), np.zeros(3))
+        self._turn_history: deque[tuple[float, np.ndarray]] = deque()
 
     # -- playback -------------------------------------------------------------------------------------------
     def wrist_m(self, t_s: float) -> np.ndarray:
@@ -80,14 +86,47 @@ class HandController:
         self._history.append((t_s, self._effective_m.copy()))
         while len(self._history) > 2 and self._history[1][0] < t_s - 2.0:
             self._history.popleft()
+        self._turn_history.append((t_s, self.turn_rotvec(t_s)))
+        while len(self._turn_history) > 2 and self._turn_history[1][0] < t_s - 2.0:
+            self._turn_history.popleft()
         return wrist
+
+    def turn_rotvec(self, t_s: float) -> np.ndarray:
+        """(3,) the hand's turn at ``t_s`` (rotation vector, rad, operator frame)."""
+        t0, duration, start, end = self._turn
+        s = 1.0 if duration <= 0 else (t_s - t0) / duration
+        return start + _min_jerk(s) * (end - start)
+
+    def turned_at(self, t_s: float) -> np.ndarray:
+        """(3,) the turn the hand had at ``t_s`` (the last two seconds are kept)."""
+        if not self._turn_history:
+            return np.zeros(3)
+        then = self._turn_history[0][1]
+        for t, turn in self._turn_history:
+            if t > t_s:
+                break
+            then = turn
+        return then
+
+    def turn(self, t_s: float, delta_rotvec: np.ndarray) -> None:
+        """Start turning the hand by ``servo_gain`` x ``delta_rotvec`` more, within the wrist's comfort."""
+        st = self.style
+        here = self.turn_rotvec(t_s)
+        goal = here + st.servo_gain * np.asarray(delta_rotvec, dtype=np.float64)
+        angle = float(np.linalg.norm(goal))
+        if angle > st.max_turn_rad:
+            goal = goal * (st.max_turn_rad / angle)
+        duration = max(st.min_stroke_s, float(np.linalg.norm(goal - here)) / st.turn_speed_rad_s)
+        self._turn = (t_s, duration, here, goal)
+        self._ready_at_s = max(self._ready_at_s, t_s + duration + st.dwell_s)
 
     def engaged(self, t_s: float) -> bool:
         return self._stroke.engaged or not self.clutch
 
     def busy(self, t_s: float) -> bool:
         """Still moving, or in the pause before the next decision."""
-        return bool(self._queue) or t_s < max(self._stroke.t0_s + self._stroke.duration_s, self._ready_at_s)
+        turn_end = self._turn[0] + self._turn[1]
+        return bool(self._queue) or t_s < max(self._stroke.t0_s + self._stroke.duration_s, self._ready_at_s, turn_end)
 
     def interruptible(self, t_s: float) -> bool:
         """A stroke may be abandoned for a new one, except in the middle of a re-clutch."""

@@ -79,3 +79,37 @@ class MentalModel:
             self.J = U @ np.diag(np.clip(S, _MIN_GAIN, _MAX_GAIN)) @ Vt
             self.updates += 1
         self._last = (hand.copy(), tip.copy())
+
+
+# The same kind of estimate serves for turning: "turning my hand by r (a rotation vector, rad) turns the
+# gripper by about r", adapted from the turns seen. Radians instead of metres; a person turns the wrist
+# in strokes of up to ~20 degrees.
+TURN_MODEL = MentalModelStyle(
+    adaptation_rate=0.4, min_stroke_m=0.05, damping=0.15, max_stroke_m=0.35, min_trusted_stroke_m=0.1
+)
+
+
+def rotvec_from_matrix(R: np.ndarray) -> np.ndarray:
+    """(3,) rotation vector (axis times angle, rad) of a (3, 3) rotation."""
+    R = np.asarray(R, dtype=np.float64)
+    cos = float(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0))
+    angle = float(np.arccos(cos))
+    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if angle < 1e-6:
+        return 0.5 * axis
+    if np.pi - angle < 1e-3:  # near a half turn the antisymmetric part vanishes: take the axis from R + I
+        column = int(np.argmax(np.diag(R)))
+        v = (R[:, column] + np.eye(3)[column]) / np.sqrt(2.0 * (1.0 + R[column, column]))
+        return angle * v
+    return angle * axis / (2.0 * np.sin(angle))
+
+
+def matrix_from_rotvec(rotvec: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation of a (3,) rotation vector (Rodrigues)."""
+    r = np.asarray(rotvec, dtype=np.float64)
+    angle = float(np.linalg.norm(r))
+    if angle < 1e-12:
+        return np.eye(3)
+    k = r / angle
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)

@@ -133,6 +133,7 @@ class OperatorBody:
         look_bearing_rad: float | None = None,
         trial_t_s: float | None = None,
         R_hand_hold: np.ndarray | None = None,
+        R_hand_turn: np.ndarray | None = None,
     ) -> OperatorFrame:
         """The tracker's view of the body at loop time ``t_s``; noise is indexed by ``trial_t_s`` (default t_s).
 
@@ -140,6 +141,8 @@ class OperatorBody:
         demonstrations); ``look_bearing_rad`` is the direction (yaw, operator frame) of what the person looks at,
         their own hand if None. ``R_hand_hold`` (3, 3): the moving hand keeps this orientation in space (the wrist
         compensates the forearm, within its range) instead of going with the forearm as the demonstrators did.
+        ``R_hand_turn`` (3, 3): a deliberate turn of the hand (operator frame) on top of either, e.g. to tilt
+        the gripper upright.
         """
         tt = t_s if trial_t_s is None else trial_t_s
         i = self.tracks.index(tt)
@@ -150,7 +153,10 @@ class OperatorBody:
         R_forearm = bare.R_hand[0]  # the hand frame before the wrist turns
         angles = self.tracks.wrist_angles_rad[self.side][i]
         if R_hand_hold is not None:
-            angles = angles + self._wrist_holding(R_forearm, R_hand_hold)
+            held = R_hand_hold if R_hand_turn is None else R_hand_turn @ R_hand_hold
+            angles = angles + self._wrist_holding(R_forearm, held)
+        elif R_hand_turn is not None:
+            angles = self._wrist_holding(R_forearm, R_hand_turn @ R_forearm @ rpy_to_matrix(angles))
         R_hand = R_forearm @ rpy_to_matrix(angles)  # as arm_posture composes them
         position = bare.wrist_m[0] + self.body.grip_offset_m * R_hand[:, 0]
         moving = ControllerInput(

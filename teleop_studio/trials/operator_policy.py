@@ -5,9 +5,13 @@ tip and the box, seen late and imprecisely), it names the point they watch (``ti
 want it, how close is close enough, and whether the trigger is held. The hand movements that get the
 watched point there are :mod:`teleop_studio.trials.hand_motion`'s job.
 
-The plan: reach above the box, descend around it, close, lift and check the box comes along (a miss:
+The plan: reach above the box, turn the gripper upright (the box is narrow and tall: a tilted gripper meets
+it with a finger and tips it), descend around it (lining up again before going lower when off to one side),
+close, lift and check the box comes along (a miss:
 open, back off, re-approach), carry it over zone B, lower it to the table, open, retreat. The person gives
-up after too many misses or when nothing they do brings the watched point closer for ``patience_s``.
+up after too many misses or when nothing they do brings the watched point closer, or the gripper more
+upright, for ``patience_s``; when turning the hand stops helping (``turn_settle_s``) they go on with the
+gripper as it is.
 Positions are in the world frame (the robot's axes; the operator sees the robot in VR from behind).
 """
 
@@ -18,11 +22,15 @@ from typing import Literal
 
 import numpy as np
 
+from teleop_studio.trials.mental_model import matrix_from_rotvec as rotvec_matrix
+from teleop_studio.trials.mental_model import rotvec_from_matrix
+
 Phase = Literal["reach", "descend", "close", "lift", "carry", "lower", "release", "retreat", "done", "backoff"]
 Watched = Literal["tip", "box"]
 # A box seen to move this far (well above the ~2-4 mm a person misjudges a position by) or lean this much
 # has been touched.
 _PUSHED_M, _TIPPING_DEG = 0.008, 8.0
+_STANDING_DEG = 5.0  # a box leaning less than this stands when let go (it tips past ~22 degrees)
 _PHASES = ("reach", "descend", "close", "lift", "carry", "lower", "release", "retreat", "done", "backoff")
 
 
@@ -34,6 +42,7 @@ class Percept:
     tip_m: np.ndarray  # (3,) the point between the gripper fingers
     box_m: np.ndarray  # (3,) the box centre
     box_tilt_deg: float = 0.0  # how far the box leans from upright
+    R_tip: np.ndarray | None = None  # (3, 3) the gripper's orientation (world), if the person watches it
 
 
 @dataclass(frozen=True)
@@ -44,6 +53,9 @@ class TaskGeometry:
     box_half_height_m: float
     zone_center_xy_m: tuple[float, float]
     zone_half_size_xy_m: tuple[float, float]
+    # (3, 3) world orientation of a gripper that grasps the box: upright, fingers across it (the neutral
+    # pose's). None: the person does not mind the gripper's orientation.
+    grasp_R_world: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -65,6 +77,8 @@ class PolicyStyle:
     release_wait_s: float = 0.4
     max_attempts: int = 6
     patience_s: float = 20.0
+    upright_tolerance_deg: float = 8.0  # gripper orientation error they accept before going down
+    turn_settle_s: float = 4.0  # turning the hand stopped helping this long ago: make do with what it is
 
 
 @dataclass(frozen=True)
@@ -98,6 +112,9 @@ class TaskPolicy:
         self.style = style or PolicyStyle()
         self._m = _Memory(phase="reach", since_s=0.0)
         self._settled = True
+        self._turn_error_deg = np.inf
+        self._best_turn_error_deg = np.inf  # the smallest gripper orientation error seen so far
+        self._turn_improved_at_s = 0.0
 
     @property
     def phase(self) -> Phase:
@@ -115,6 +132,7 @@ class TaskPolicy:
         being pushed do not wait.
         """
         self._settled = settled
+        self._watch_orientation(now_s, seen)
         for _ in range(len(_PHASES)):  # a transition may make the next phase's condition true at once
             intent = self._intent(now_s, seen)
             if intent is not None:
@@ -129,7 +147,7 @@ class TaskPolicy:
         hover = grasp_point + np.array([0.0, 0.0, s.hover_m])
         if m.phase == "reach":
             aligned = _horizontal(hover - seen.tip_m) < s.align_tolerance_m and abs(hover[2] - seen.tip_m[2]) < 0.03
-            if aligned and self._settled:
+            if aligned and self._settled and self._upright_enough(now):
                 return self._go("descend", now, anchor=seen.box_m.copy())
             far = _horizontal(hover - seen.tip_m) > 0.03  # still travelling: aim higher, clear of the box top
             goal = hover + np.array([0.0, 0.0, s.travel_clearance_m if far else 0.0])
@@ -145,6 +163,9 @@ class TaskPolicy:
                 return self._go("close", now, attempts=m.attempts + 1)  # there, or touching it: grab now
             if disturbed and seen.tip_m[2] < seen.box_m[2] + 0.05:  # pushing it, not around it: rise, line up
                 return self._go("backoff", now)
+            box_top = seen.box_m[2] + g.box_half_height_m
+            if _horizontal(error) > s.grasp_tolerance_m and seen.tip_m[2] > box_top:  # off to one side: line up
+                return Intent("descend", "tip", np.array([*grasp_point[:2], seen.tip_m[2]]), 0.004, 0.0)
             if seen.tip_m[2] > grasp_point[2] + 0.035:  # most of the way down first, then the last bit slowly
                 return Intent("descend", "tip", grasp_point + np.array([0.0, 0.0, 0.025]), 0.004, 0.0)
             return Intent("descend", "tip", grasp_point, 0.5 * s.grasp_tolerance_m, 0.0)
@@ -180,7 +201,9 @@ class TaskPolicy:
                 return Intent("lower", "box", goal, 0.005, 1.0)
             place = np.array([*g.zone_center_xy_m, g.table_top_z_m + g.box_half_height_m + s.release_height_m])
             inside = _horizontal(place - seen.box_m) < 1.5 * s.place_tolerance_m
-            down = height < s.release_height_m + 0.006 and inside
+            # A tall box let go while it leans falls over: first turn it upright (or make do, as above).
+            upright = seen.box_tilt_deg < _STANDING_DEG or now - self._turn_improved_at_s > s.turn_settle_s
+            down = height < s.release_height_m + 0.004 and inside and upright
             if down and m.anchor_m is not None:  # seen down on two looks in a row: let go
                 return self._go("release", now)
             self._m = replace(m, anchor_m=seen.box_m.copy() if down else None)
@@ -201,6 +224,31 @@ class TaskPolicy:
         if seen.tip_m[2] > hover[2] - 0.02:
             return self._go("reach", now)
         return Intent("backoff", "tip", np.array([seen.tip_m[0], seen.tip_m[1], hover[2] + 0.01]), 0.015, 0.0)
+
+    # -- the gripper's orientation --------------------------------------------------------------------------
+    def turn_error(self, seen: Percept) -> np.ndarray | None:
+        """(3,) rotation vector (world, rad) that would turn the gripper as seen into the grasping orientation."""
+        if seen.R_tip is None or self.geometry.grasp_R_world is None:
+            return None
+        return grasp_turn_error(self.geometry.grasp_R_world, np.asarray(seen.R_tip))
+
+    def _watch_orientation(self, now: float, seen: Percept) -> None:
+        error = self.turn_error(seen)
+        if error is None:
+            return
+        degrees = float(np.degrees(np.linalg.norm(error)))
+        self._turn_error_deg = degrees
+        if degrees < self._best_turn_error_deg - 2.0:  # a visible improvement, beyond a look's misjudgement
+            self._best_turn_error_deg = degrees
+            self._turn_improved_at_s = now
+
+    def _upright_enough(self, now: float) -> bool:
+        """Upright within tolerance, or turning the hand has stopped helping: go with what the gripper does."""
+        if self.geometry.grasp_R_world is None or not np.isfinite(self._best_turn_error_deg):
+            return True
+        if self._turn_error_deg <= self.style.upright_tolerance_deg:
+            return True
+        return now - self._turn_improved_at_s > self.style.turn_settle_s
 
     def _lost(self, seen: Percept) -> bool:
         return bool(np.linalg.norm(seen.box_m - seen.tip_m) > 0.06)
@@ -228,7 +276,8 @@ class TaskPolicy:
         point = seen.tip_m if intent.watched == "tip" else seen.box_m
         error = float(np.linalg.norm(intent.goal_m - point))
         m = self._m
-        if error < m.best_error_m - 0.01 or error <= intent.tolerance_m:
+        turning_helps = now - self._turn_improved_at_s < 1e-9  # the gripper's orientation just got better
+        if error < m.best_error_m - 0.01 or error <= intent.tolerance_m or turning_helps:
             self._m = replace(m, best_error_m=min(error, m.best_error_m), best_at_s=now)
         elif now - m.best_at_s > self.style.patience_s:
             return replace(
@@ -237,6 +286,23 @@ class TaskPolicy:
                 f"(the {intent.watched} stays {error * 100:.0f} cm from where they want it)",
             )
         return intent
+
+
+def grasp_turn_error(R_goal: np.ndarray, R_tip: np.ndarray) -> np.ndarray:
+    """(3,) world rotation vector (rad) that brings a gripper turned ``R_tip`` (3, 3) into a grasping pose like
+    ``R_goal`` (3, 3): its pointing axis onto the goal's (the tilt), then its fingers across the box, where a
+    quarter turn about the vertical makes no difference (the box's footprint is square)."""
+    axis = int(np.argmin(R_goal[2]))  # the column that points down: the gripper's pointing axis
+    a, b = R_tip[:, axis], R_goal[:, axis]
+    cross, cos = np.cross(a, b), float(np.clip(a @ b, -1.0, 1.0))
+    sin = float(np.linalg.norm(cross))
+    tilt = cross / sin * float(np.arctan2(sin, cos)) if sin > 1e-9 else np.zeros(3)  # (3,)
+    R_tilted = rotvec_matrix(tilt) @ R_tip
+    finger = (axis + 1) % 3
+    f, g = R_tilted[:, finger], R_goal[:, finger]
+    yaw = float(np.arctan2(np.cross(f, g) @ b, f @ g))
+    yaw = (yaw + np.pi / 4) % (np.pi / 2) - np.pi / 4  # the nearest quarter turn
+    return rotvec_from_matrix(rotvec_matrix(yaw * b) @ rotvec_matrix(tilt))
 
 
 def _horizontal(v: np.ndarray) -> float:

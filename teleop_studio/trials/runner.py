@@ -17,7 +17,8 @@ import numpy as np
 from teleop_studio.control.loop import ControlLoop, LoopConfig
 from teleop_studio.models.retargeter import Retargeter
 from teleop_studio.operators.source import SlotSource
-from teleop_studio.robot.description import ArmSide
+from teleop_studio.robot.description import ArmSide, load_baxter
+from teleop_studio.robot.kinematics import arm_kinematics
 from teleop_studio.sim.scoring import tilt_deg
 from teleop_studio.sim.world import SimWorld
 from teleop_studio.trials.operator_policy import TaskGeometry
@@ -99,14 +100,19 @@ def build_retargeter(name: str, operator: OperatorProfile) -> Retargeter:
     return make_retargeter(name)
 
 
-def task_geometry(world: SimWorld) -> TaskGeometry:
+def task_geometry(world: SimWorld, arm: ArmSide = "right") -> TaskGeometry:
+    """What an operator knows of the scene, including how a gripper that grasps the box is turned (as at
+    Baxter's neutral pose: pointing down, fingers across the box, as the scripted pick holds it)."""
     scene = world.scene
+    T_base_ee = arm_kinematics(arm).forward(load_baxter().arm(arm).neutral_rad)
+    R_world_grasp = world.T_world_base[:3, :3] @ T_base_ee[:3, :3]
     assert scene.table_top_z_m is not None and scene.target_zone is not None and scene.target_object is not None
     return TaskGeometry(
         table_top_z_m=scene.table_top_z_m,
         box_half_height_m=scene.object(scene.target_object).size_m[2],
         zone_center_xy_m=scene.target_zone.center_xy_m,
         zone_half_size_xy_m=scene.target_zone.half_size_xy_m,
+        grasp_R_world=R_world_grasp,
     )
 
 
@@ -181,6 +187,7 @@ def run_trial(spec: TrialSpec) -> TrialRun:
 def _view(world: SimWorld, state: RobotState, sim0: float, arm: ArmSide) -> SceneView:
     T_base_ee = np.asarray(state.arms[arm].T_base_ee)
     tip = (world.T_world_base @ np.append(T_base_ee[:3, 3], 1.0))[:3]
+    R_tip = world.T_world_base[:3, :3] @ T_base_ee[:3, :3]
     box = world.scene.target_object
     assert box is not None
     box_m, box_quat = world.object_pose(box)
@@ -189,4 +196,5 @@ def _view(world: SimWorld, state: RobotState, sim0: float, arm: ArmSide) -> Scen
         tip_m=tip,
         box_m=box_m,
         box_tilt_deg=tilt_deg(box_quat),
+        R_tip=R_tip,
     )

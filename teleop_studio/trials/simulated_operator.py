@@ -2,9 +2,11 @@
 
 Each tick the person *sees* the scene (gripper tip and box, world frame) a visual-motor delay late and a
 little imprecisely, decides what they want (:mod:`~teleop_studio.trials.operator_policy`), moves the hand
-in minimum-jerk corrective strokes (:mod:`~teleop_studio.trials.hand_motion`) and the tracker reports their
-body (:mod:`~teleop_studio.trials.operator_body`) as an :class:`~teleop_studio.types.OperatorFrame`. That
-frame goes through the safety gate and the retargeter like a headset's; the operator never commands joints.
+in minimum-jerk corrective strokes and turns the hand toward an upright gripper, both through mental models
+adapted from what they see (:mod:`~teleop_studio.trials.hand_motion`, :mod:`~teleop_studio.trials.mental_model`),
+and the tracker reports their body (:mod:`~teleop_studio.trials.operator_body`) as an
+:class:`~teleop_studio.types.OperatorFrame`. That frame goes through the safety gate and the retargeter like a
+headset's; the operator never commands joints.
 
 Operators differ in body (drawn like the synthetic demonstrators') and in style (speed, delay, gain,
 precision, patience). Their parameters are plausible human values, fixed before any trial was run;
@@ -22,7 +24,7 @@ import numpy as np
 from teleop_studio.data import synthetic_humans as humans
 from teleop_studio.errors import TeleopError
 from teleop_studio.trials.hand_motion import HandController, HandStyle, predicted_error
-from teleop_studio.trials.mental_model import MentalModel, MentalModelStyle
+from teleop_studio.trials.mental_model import TURN_MODEL, MentalModel, MentalModelStyle, matrix_from_rotvec
 from teleop_studio.trials.operator_body import OperatorBody, draw_tracks
 from teleop_studio.trials.operator_policy import Intent, Percept, PolicyStyle, TaskGeometry, TaskPolicy
 from teleop_studio.types import OperatorFrame
@@ -30,6 +32,7 @@ from teleop_studio.types import OperatorFrame
 _PERCEPTION_CORR_S = 0.3
 _STILL_WINDOW_S = 0.2
 _NEAR_BOX_M, _NEAR_BOX_STROKE_M = 0.12, 0.04
+_TURN_TOLERANCE_RAD = np.radians(3.0)  # smaller orientation errors are not worth a turn of the hand
 
 
 _MAX_SETTLE_WAIT_S = 0.8  # a robot that never settles (jitter) is not waited for longer than this
@@ -143,6 +146,7 @@ class SceneView:
     tip_m: np.ndarray  # (3,)
     box_m: np.ndarray  # (3,)
     box_tilt_deg: float = 0.0
+    R_tip: np.ndarray | None = None  # (3, 3) the gripper's orientation; None: not watched
 
 
 class SimulatedOperator:
@@ -168,6 +172,7 @@ class SimulatedOperator:
         self.hand = HandController(self.body, style.hand, self.rng, clutch)
         self.policy = TaskPolicy(geometry, style.task)
         self.model = MentalModel(style.model)
+        self.turn_model = MentalModel(TURN_MODEL)  # turning the hand -> turning the gripper, learned alike
         # With a clutched IK, the controller's rotation turns the gripper: the person keeps the hand level, as
         # at the start. With an absolute map the hand goes with the forearm, as in the demonstrations.
         self._R_hold = self.body.neutral_hand_rotation() if clutch else None
@@ -218,6 +223,7 @@ class SimulatedOperator:
             look_bearing_rad=bearing,
             trial_t_s=trial_t_s,
             R_hand_hold=self._R_hold,
+            R_hand_turn=matrix_from_rotvec(self.hand.turn_rotvec(trial_t_s)),
         )
 
     def _decide(self, t_s: float, seen: Percept) -> None:
@@ -241,8 +247,10 @@ class SimulatedOperator:
             self.hand.hold(t_s, 0.05)
             return
         self._waiting_since_s = t_s
-        self.model.observe(self.hand.effective_at_m(seen.t_s), seen.tip_m, trusted=self._stroke_began_still)
+        trusted = self._stroke_began_still
+        self.model.observe(self.hand.effective_at_m(seen.t_s), seen.tip_m, trusted=trusted)
         self._stroke_began_still = still
+        self._turn_upright(t_s, seen, trusted)
         watched = seen.tip_m if intent.watched == "tip" else seen.box_m
         expected = self.model.predict(self.hand.moved_since_m(seen.t_s))
         error = predicted_error(intent.goal_m, watched, expected)
@@ -250,6 +258,17 @@ class SimulatedOperator:
             self.hand.correct(t_s, self.model.stroke_for(error, self._dare_m(seen, intent)))
         else:
             self.hand.hold(t_s, self.profile.style.hand.dwell_s)
+
+    def _turn_upright(self, t_s: float, seen: Percept, trusted: bool) -> None:
+        """Turn the hand to bring the gripper toward the grasping orientation they see it is off from."""
+        seen_error = self.policy.turn_error(seen)  # (3,) world rotation vector
+        if seen_error is None:
+            return
+        turned_then = self.hand.turned_at(seen.t_s)
+        self.turn_model.observe(turned_then, -seen_error, trusted=trusted)
+        error = seen_error - self.turn_model.predict(self.hand.turn_rotvec(t_s) - turned_then)
+        if float(np.linalg.norm(error)) > _TURN_TOLERANCE_RAD:
+            self.hand.turn(t_s, self.turn_model.stroke_for(error))
 
     def _dare_m(self, seen: Percept, intent: Intent) -> float | None:
         """Near the box and low, nobody makes long strokes (the box tips at a touch)."""
@@ -286,4 +305,5 @@ class SimulatedOperator:
             tip_m=view.tip_m + error[:3],
             box_m=view.box_m + error[3:],
             box_tilt_deg=view.box_tilt_deg,
+            R_tip=view.R_tip,
         )

@@ -9,9 +9,12 @@ file lock so parallel trial workers build once. Same seed, same thread count -> 
 from __future__ import annotations
 
 import fcntl
+import functools
 import logging
 import os
 from pathlib import Path
+
+import numpy as np
 
 from teleop_studio.models.correspondence.regressor import ArmRegressor, load_regressor, model_filename
 from teleop_studio.models.correspondence.zoo import DEFAULT_MODEL_DIR, MODEL_KINDS, make_regressor
@@ -29,17 +32,20 @@ def built_model_dir() -> Path:
     return cache_dir() / "models" / f"synthetic-seed{DEFAULT_DATA_SEED}-n{DEFAULT_DEMONSTRATORS}"
 
 
-def fit_default(kind: str, side: str, progress: bool = False) -> ArmRegressor:
-    """``kind`` fitted on every default synthetic demonstrator's ``side``-arm session (deterministic)."""
+@functools.cache
+def _default_training_rows(side: str) -> tuple[np.ndarray, np.ndarray]:
+    """Every default demonstrator's (inputs, targets) for ``side``; generated once per process (~20 s)."""
     from teleop_studio.data.dataset import from_generated
     from teleop_studio.data.synthetic_correspondence import generate_correspondence
 
     data = generate_correspondence(n_demonstrators=DEFAULT_DEMONSTRATORS, seed=DEFAULT_DATA_SEED)
     demonstrators = from_generated(data, side)
-    import numpy as np
+    return np.concatenate([d.inputs for d in demonstrators]), np.concatenate([d.targets_rad for d in demonstrators])
 
-    inputs = np.concatenate([d.inputs for d in demonstrators])
-    targets = np.concatenate([d.targets_rad for d in demonstrators])
+
+def fit_default(kind: str, side: str, progress: bool = False) -> ArmRegressor:
+    """``kind`` fitted on every default synthetic demonstrator's ``side``-arm session (deterministic)."""
+    inputs, targets = _default_training_rows(side)
     return make_regressor(kind, side, seed=DEFAULT_DATA_SEED).fit(inputs, targets, progress=progress)
 
 
