@@ -207,3 +207,29 @@ def test_bad_files_and_mismatched_models_are_refused(data, tmp_path: Path):
         only_left.retarget(_session_frames(1)[0], "right", _arm("right"))
     with pytest.raises(ModelError, match="non-finite"):
         left.predict(np.full(14, np.nan))
+
+
+def test_a_missing_or_rejected_other_hand_holds_the_arm_instead_of_stopping_the_robot(fitted):
+    from teleop_studio.control.loop import ControlLoop, LoopConfig
+    from teleop_studio.operators.recorded import RecordedFramesSource
+    from teleop_studio.sim.world import SimWorld
+
+    frames = _session_frames(20)
+    one_handed = [OperatorFrame(f.t_s, f.sequence, f.source, f.head, left=None, right=f.right) for f in frames]
+    clock = [0.0]
+    with SimWorld("pick_and_place") as world:
+        source = RecordedFramesSource(one_handed, clock=lambda: clock[0])
+        loop = ControlLoop(world, source, fitted["linear"], LoopConfig(rate_hz=120.0), clock=lambda: clock[0])
+        for tick in range(60):
+            clock[0] = tick / 120
+            status = loop.tick()
+        assert not status.estop, status.arms["right"].reason
+        assert status.arms["right"].status == "hold_no_input"
+        assert "left controller" in status.arms["right"].reason
+    gate = SafetyGate()
+    nan_left = frames[0]
+    bad = ControllerInput(Pose(np.full(3, np.nan), nan_left.left.grip.quat_wxyz), 0.0, 0.0)
+    frame = OperatorFrame(nan_left.t_s, 0, "scripted", nan_left.head, left=bad, right=nan_left.right)
+    verdict = gate.admit(frame, frame.t_s, {"right": ("head", "left", "right")})["right"]
+    assert verdict.status == "hold_rejected" and "left" in verdict.reason
+    assert gate.admit(frame, frame.t_s)["right"].status == "active"  # the IK baseline does not read the left hand

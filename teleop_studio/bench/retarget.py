@@ -56,10 +56,13 @@ def _percentiles_ms(durations_s: list[float]) -> tuple[float, float]:
 
 def bench_retarget(n_frames: int = 1000, names: tuple[str, ...] | None = None, seed: int = 0) -> dict[str, Any]:
     """Flat results: ``<name>_frame_median_ms``, ``<name>_frame_p99_ms``, ``<name>_batch_frames_per_s``."""
+    from threadpoolctl import threadpool_limits
+
     previous_threads = torch.get_num_threads()
-    torch.set_num_threads(1)  # "on one core"
+    torch.set_num_threads(1)  # "on one core": torch, and numpy's BLAS / OpenMP through threadpoolctl
     try:
-        return _bench(n_frames, names or tuple(RETARGETERS), seed)
+        with threadpool_limits(limits=1):
+            return _bench(n_frames, names or tuple(RETARGETERS), seed)
     finally:
         torch.set_num_threads(previous_threads)
 

@@ -157,8 +157,17 @@ class Console:
             self.loop.request_source(self.sources[p.source.value])
 
         def choose_retargeter(event: viser.GuiEvent) -> None:
-            self._accepted["retargeter"] = p.retargeter.value
-            self.loop.request_retargeter(make_retargeter(p.retargeter.value, self.config.model_dir))
+            name = p.retargeter.value
+            try:  # build first: a missing model file keeps the old retargeter, and the dropdown says so
+                retargeter = make_retargeter(name, self.config.model_dir)
+            except TeleopError as exc:
+                set_value(p.retargeter, self._accepted["retargeter"])
+                panel = None if event.client_id is None else self._access_panels.get(event.client_id)
+                if panel is not None:
+                    panel.note.content = f"**Retargeter {name!r} not loaded**: {exc}"
+                return
+            self._accepted["retargeter"] = name
+            self.loop.request_retargeter(retargeter)
 
         p.source.on_update(guarded(may, self._refuse, choose_source))
         p.retargeter.on_update(guarded(may, self._refuse, choose_retargeter))

@@ -255,7 +255,8 @@ class ControlLoop:
             if self.on_frame is not None:
                 self.on_frame(frame)
         with self.timer.section("admit"):
-            verdicts = self.gate.admit(frame, now)
+            needs = {side: self.retargeter.inputs_needed(side) for side in self.config.sides}
+            verdicts = self.gate.admit(frame, now, needs)
         for side in self.config.sides:
             self._decisions[side] = self._drive_arm(side, frame, verdicts[side], now)
         if is_new and frame is not None:

@@ -17,6 +17,7 @@ limits. The e-stop latches until a person calls :meth:`reset_estop`.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Literal
 
@@ -158,8 +159,14 @@ class SafetyGate:
             self._last_gripper.pop(s, None)  # a reset opens the grippers; don't re-close them
 
     # -- stage 1: the operator frame ----------------------------------------------------------------------
-    def admit(self, frame: OperatorFrame | None, now_s: float) -> dict[ArmSide, InputVerdict]:
-        """Judge ``frame`` for each arm at time ``now_s`` (the clock that stamped ``frame.t_s``)."""
+    def admit(
+        self, frame: OperatorFrame | None, now_s: float, needs: Mapping[ArmSide, tuple[str, ...]] | None = None
+    ) -> dict[ArmSide, InputVerdict]:
+        """Judge ``frame`` for each arm at time ``now_s`` (the clock that stamped ``frame.t_s``).
+
+        ``needs`` names the tracked devices each arm's retargeter reads (default: the head and that arm's
+        controller); a correspondence model reads both controllers, so a missing or rejected *other* hand
+        holds the arm too, instead of reaching the model."""
         if self._estop_reason is not None:
             return {
                 s: InputVerdict("estop", f"e-stop latched ({self._estop_reason}); reset to resume") for s in ARM_SIDES
@@ -171,9 +178,15 @@ class SafetyGate:
         verdicts: dict[ArmSide, InputVerdict] = {}
         for side in ARM_SIDES:
             ctrl: ControllerInput | None = getattr(frame, side)
-            problem = problems.get("head") or problems.get(side)
+            needed = needs.get(side, ("head", side)) if needs else ("head", side)
+            problem = next((problems[n] for n in ("head", side, *needed) if problems.get(n)), None)
+            missing = [n for n in needed if n != "head" and getattr(frame, n) is None]
             if ctrl is None:
                 verdicts[side] = InputVerdict("hold_no_input", f"no {side} controller in the stream")
+            elif missing:
+                verdicts[side] = InputVerdict(
+                    "hold_no_input", f"no {missing[0]} controller in the stream; the {side} arm's retargeter needs it"
+                )
             elif not math.isfinite(age_s) or age_s > self.config.stale_after_s:
                 self._bump(side, stale_holds=1)
                 verdicts[side] = InputVerdict(

@@ -41,6 +41,11 @@ class Retargeter(ABC):
         """Forget per-arm state (clutch anchors, filters); the loop calls it whenever the gate holds an arm,
         so motion always resumes from where the robot is."""
 
+    def inputs_needed(self, side: ArmSide) -> tuple[str, ...]:
+        """The tracked devices the ``side`` arm's mapping reads; the safety gate holds the arm unless every one
+        is present and plausible. Most maps read the head and that arm's controller."""
+        return ("head", side)
+
     def retarget(self, frame: OperatorFrame, side: ArmSide, arm: ArmState) -> RetargetOutput:
         """Checked entry point: the arm must have input in ``frame``; the output is shape-asserted."""
         if side not in ARM_SIDES:

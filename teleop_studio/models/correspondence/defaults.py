@@ -23,13 +23,24 @@ SHIPPED_KINDS: tuple[str, ...] = ("linear", "deep")
 DEFAULT_DATA_SEED = 0
 DEFAULT_DEMONSTRATORS = 11
 SIDES = ("right", "left")
+_CODE_VERSION = "2026-12-12 trainer gripper down"  # bump when the generator's or trainer's code changes
 _log = logging.getLogger(__name__)
 
 
 def built_model_dir() -> Path:
+    """Named by what the models depend on (generator settings, features, scikit-learn), so a change rebuilds."""
+    import hashlib
+
+    import sklearn
+
+    from teleop_studio.data.synthetic_correspondence import GeneratorParams
+    from teleop_studio.models.correspondence.features import FEATURE_NAMES
     from teleop_studio.robot.description import cache_dir
 
-    return cache_dir() / "models" / f"synthetic-seed{DEFAULT_DATA_SEED}-n{DEFAULT_DEMONSTRATORS}"
+    params = GeneratorParams(n_demonstrators=DEFAULT_DEMONSTRATORS, seed=DEFAULT_DATA_SEED)
+    key = f"{params.to_json()}|{FEATURE_NAMES}|canonical-w>=0|sklearn {sklearn.__version__}|{_CODE_VERSION}"
+    digest = hashlib.sha256(key.encode()).hexdigest()[:12]
+    return cache_dir() / "models" / f"synthetic-seed{DEFAULT_DATA_SEED}-n{DEFAULT_DEMONSTRATORS}-{digest}"
 
 
 @functools.cache

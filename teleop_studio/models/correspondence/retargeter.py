@@ -50,6 +50,10 @@ class CorrespondenceRetargeter(Retargeter):
                 raise RetargetError(f"{paths[side]} holds a {model.kind} model, not {kind}")
         return cls(models, name=kind)
 
+    def inputs_needed(self, side: ArmSide) -> tuple[str, ...]:
+        """Both controllers: the seed's 14 inputs include the other hand."""
+        return ("head", "left", "right")
+
     def _retarget(self, frame: OperatorFrame, side: ArmSide, arm: ArmState) -> RetargetOutput:
         model = self.models.get(side)
         if model is None:

@@ -123,6 +123,11 @@ class SklearnRegressor(ArmRegressor):
             raise ModelError(f"{path}: not a readable model file ({type(exc).__name__}: {exc})") from exc
         if not isinstance(payload, dict) or payload.get("format") != FILE_FORMAT:
             raise ModelError(f"{path}: not a Teleop Studio scikit-learn model (format {FILE_FORMAT})")
+        if payload.get("sklearn_version") != sklearn.__version__:  # pickles are only promised within a version
+            raise ModelError(
+                f"{path} was saved with scikit-learn {payload.get('sklearn_version')}, this is {sklearn.__version__}; "
+                "refit it (`python scripts/build_default_models.py`, or delete the cache copy to rebuild it)"
+            )
         model = cls(payload["kind"], payload["side"], payload["seed"], payload["max_train_samples"])
         model.estimator = payload["estimator"]
         model.x_std = Standardizer.from_dict(payload["x_std"])
