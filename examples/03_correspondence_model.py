@@ -18,7 +18,6 @@ from teleop_studio.data.dataset import from_generated, leave_one_out
 from teleop_studio.data.synthetic_correspondence import generate_correspondence
 from teleop_studio.models.correspondence import CorrespondenceRetargeter, load_regressor, make_regressor
 from teleop_studio.operators.recorded import RecordedFramesSource
-from teleop_studio.types import ControllerInput, OperatorFrame, Pose
 
 
 def main(kind: str = "svr-rbf", seconds_per_person: float = 20.0) -> None:
@@ -35,15 +34,7 @@ def main(kind: str = "svr-rbf", seconds_per_person: float = 20.0) -> None:
 
     session = data.demonstrators[-1].sessions["right"]  # the unseen person's hands drive the simulated arm
 
-    def pose(row: np.ndarray) -> Pose:
-        return Pose(row[:3].copy(), row[3:].copy())
-
-    frames = [
-        OperatorFrame(t_s=float(t), sequence=i, source="scripted", head=pose(session.headset[i]),
-                      left=ControllerInput(pose(session.left_controller[i]), trigger=0.0, squeeze=0.0),
-                      right=ControllerInput(pose(session.right_controller[i]), trigger=0.0, squeeze=1.0))
-        for i, t in enumerate(session.t_s[:400])
-    ]  # fmt: skip
+    frames = [session.operator_frame(i, squeeze=(0.0, 1.0)) for i in range(400)]  # right deadman held
     clock = [0.0]
     with SimWorld("pick_and_place") as world:
         source = RecordedFramesSource(frames, clock=lambda: clock[0])

@@ -21,7 +21,7 @@ from teleop_studio.models.correspondence.retargeter import CorrespondenceRetarge
 from teleop_studio.models.registry import RETARGETERS, make_retargeter
 from teleop_studio.robot.description import load_baxter
 from teleop_studio.robot.kinematics import arm_kinematics
-from teleop_studio.types import ArmState, ControllerInput, OperatorFrame, Pose
+from teleop_studio.types import ArmState, OperatorFrame
 
 BATCH_ROWS = 10_000
 
@@ -33,19 +33,7 @@ def _frames(n: int, seed: int) -> tuple[list[OperatorFrame], np.ndarray]:
         n_demonstrators=1, seed=seed, right_duration_s=(30.0, 30.0), left_duration_s=(5.0, 5.0)
     )
     s = data.demonstrators[0].sessions["right"]
-    frames = []
-
-    def pose(row: np.ndarray) -> Pose:
-        return Pose(row[:3].copy(), row[3:].copy())
-
-    for i in range(min(n, len(s.t_s))):
-        frames.append(
-            OperatorFrame(
-                t_s=float(s.t_s[i]), sequence=i, source="scripted", head=pose(s.headset[i]),
-                left=ControllerInput(pose(s.left_controller[i]), trigger=0.0, squeeze=1.0),
-                right=ControllerInput(pose(s.right_controller[i]), trigger=0.0, squeeze=1.0),
-            )
-        )  # fmt: skip
+    frames = [s.operator_frame(i, squeeze=(1.0, 1.0)) for i in range(min(n, len(s.t_s)))]
     return frames, features_from_poses(s.headset, s.left_controller, s.right_controller)
 
 

@@ -24,6 +24,7 @@ from teleop_studio.data import synthetic_humans as humans
 from teleop_studio.data import synthetic_trainer as trainer_model
 from teleop_studio.errors import TeleopError
 from teleop_studio.robot.description import load_baxter
+from teleop_studio.types import ControllerInput, OperatorFrame, Pose
 
 SIDES: tuple[humans.Side, ...] = ("right", "left")
 
@@ -76,6 +77,24 @@ class ArmSession:
         n = len(self.t_s)
         for name in ("headset", "left_controller", "right_controller", "q_rad"):
             assert getattr(self, name).shape == (n, 7), (name, getattr(self, name).shape)
+
+    def operator_frame(
+        self, i: int, squeeze: tuple[float, float] = (0.0, 0.0), t_offset_s: float = 0.0
+    ) -> OperatorFrame:
+        """Sample ``i`` as the operator frame a live source would give (buttons released; ``squeeze`` is
+        (left, right), e.g. (0, 1) to hold the right deadman); the one place session rows become frames."""
+
+        def pose(row: np.ndarray) -> Pose:
+            return Pose(np.array(row[:3], dtype=np.float64), np.array(row[3:], dtype=np.float64))
+
+        return OperatorFrame(
+            t_s=t_offset_s + float(self.t_s[i]),
+            sequence=i,
+            source="scripted",
+            head=pose(self.headset[i]),
+            left=ControllerInput(pose(self.left_controller[i]), trigger=0.0, squeeze=squeeze[0]),
+            right=ControllerInput(pose(self.right_controller[i]), trigger=0.0, squeeze=squeeze[1]),
+        )
 
 
 @dataclass(frozen=True)

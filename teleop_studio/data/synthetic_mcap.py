@@ -21,14 +21,10 @@ from teleop_studio.data.recording import DemoWriter, RecordingMetadata, WriterCo
 from teleop_studio.data.synthetic_correspondence import ArmSession, CorrespondenceData, Demonstrator, GeneratorParams
 from teleop_studio.robot.description import ARM_SIDES, load_baxter
 from teleop_studio.robot.kinematics import arm_kinematics
-from teleop_studio.types import ArmState, ControllerInput, OperatorFrame, Pose, RobotState
+from teleop_studio.types import ArmState, RobotState
 
 SYNTHETIC_SCENE = "correspondence_synthetic"
 _T0_S = 1.0  # sessions start at 1 s on their own clock (log time 0 is reserved by some viewers)
-
-
-def _pose(row: np.ndarray) -> Pose:
-    return Pose(np.array(row[:3], dtype=np.float64), np.array(row[3:], dtype=np.float64))
 
 
 def write_session_mcap(demonstrator: Demonstrator, session: ArmSession, params: GeneratorParams, path: Path) -> Path:
@@ -58,15 +54,7 @@ def write_session_mcap(demonstrator: Demonstrator, session: ArmSession, params: 
     with DemoWriter(path, metadata, joint_names, WriterConfig(compression="zstd", flush_every_s=None)) as writer:
         for i, t in enumerate(session.t_s):
             t_s = _T0_S + float(t)
-            frame = OperatorFrame(
-                t_s=t_s,
-                sequence=i,
-                source="scripted",
-                head=_pose(session.headset[i]),
-                left=ControllerInput(_pose(session.left_controller[i]), trigger=0.0, squeeze=0.0),
-                right=ControllerInput(_pose(session.right_controller[i]), trigger=0.0, squeeze=0.0),
-            )
-            writer.write_operator_frame(frame)
+            writer.write_operator_frame(session.operator_frame(i, t_offset_s=_T0_S))
             arms = {moved: ArmState(q[i], dq[i], T_base_ee[i], 0.02, False, None)}
             for s, q_rest in rest.items():
                 arms[s] = ArmState(q_rest, np.zeros(7), T_rest[s], 0.02, False, None)
