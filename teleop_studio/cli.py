@@ -81,14 +81,15 @@ class SynthHelp:
 
 
 from teleop_studio.bench.retarget_cli import BenchRetargetCommand  # noqa: E402  (configs only; cheap to import)
-from teleop_studio.evaluation.cli import EvaluateCorrespondenceCommand  # noqa: E402
+from teleop_studio.evaluation.cli import EvaluateCorrespondenceCommand, EvaluateCoverageCommand  # noqa: E402
 from teleop_studio.serve import ServeConfig  # noqa: E402
 from teleop_studio.trials.cli import TrialCommand  # noqa: E402
 
 
 @dataclass(frozen=True)
 class EvaluateHelp:
-    """Offline evaluation: `teleop-studio evaluate correspondence --data DIR --out OUT`."""
+    """Offline evaluation: `teleop-studio evaluate correspondence --data DIR --out OUT`, `teleop-studio evaluate
+    coverage --out FILE`."""
 
 
 @dataclass(frozen=True)
@@ -105,7 +106,10 @@ COMMANDS: dict[str, Callable[..., object]] = {
     "evaluate": EvaluateHelp,
     "trial": TrialCommand,
 }
-EVALUATES: dict[str, Callable[..., object]] = {"correspondence": EvaluateCorrespondenceCommand}
+EVALUATES: dict[str, Callable[..., object]] = {
+    "correspondence": EvaluateCorrespondenceCommand,
+    "coverage": EvaluateCoverageCommand,
+}
 SYNTHS: dict[str, Callable[..., object]] = {"correspondence": SynthCorrespondenceCommand}
 BENCHES: dict[str, Callable[..., object]] = {
     "sim": BenchSimCommand,

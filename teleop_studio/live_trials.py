@@ -158,6 +158,15 @@ class LiveTrials:
                 return
         self.trial.give_up(reason)
 
+    def end_for_scene_reset(self) -> bool:
+        """The scene is about to be reset (the console's button): a trial under way ends as ``gave_up`` with
+        that reason, since the referee would otherwise judge a box teleported back to A. Returns whether one did."""
+        with self._lock:
+            busy = self._request is not None or self._active is not None
+        if busy:
+            self.give_up("the scene was reset during the trial")
+        return busy
+
     def _queue(self, arm: ArmSide, time_limit_s: float, operator: str, watch: WatchedOperator | None) -> int:
         if arm not in ARM_SIDES:
             raise LiveTrialError(f"arm must be one of {list(ARM_SIDES)}, got {arm!r}")

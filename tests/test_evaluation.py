@@ -233,3 +233,17 @@ def test_evaluate_correspondence_end_to_end(tmp_path: Path, capsys) -> None:  # 
     again = json.loads((tmp_path / "b" / "results.json").read_text())
     differing = [k for k in results if results[k] != again[k] and not k.endswith(TIMING_KEYS) and k != "workers"]
     assert not differing, differing
+
+
+def test_coverage_counts_the_tips_near_each_trial_point():
+    from teleop_studio.evaluation.coverage import coverage, trial_points_world
+
+    points = trial_points_world()
+    far = points["a_hover"] + np.array([0.0, 0.0, 0.5])  # half a metre above A: near nothing
+    tips = np.stack([points["a_hover"], points["a_hover"] + [0.07, 0.0, 0.0], far, far])  # (4, 3)
+    result = coverage(tips)
+    assert result["n_samples"] == 4
+    assert result["share_within_5cm_of_a_hover"] == 0.25 and result["share_within_10cm_of_a_hover"] == 0.5
+    assert result["share_within_10cm_of_b_release"] == 0.0
+    assert result["share_within_10cm_of_a_grasp"] == 0.25  # 8 cm above it; the other is 10.6 cm away
+    assert 0.0 < result["tip_height_above_table_p5_m"] < result["tip_height_above_table_p95_m"]

@@ -108,6 +108,21 @@ def test_estop_during_a_trial_ends_it_as_estopped(studio: Studio, trials: LiveTr
     assert trials.start() == 2
 
 
+def test_the_consoles_scene_reset_ends_a_trial_under_way(studio: Studio, trials: LiveTrials) -> None:
+    """Reset scene puts the box back at A; the trial must not go on judging a teleported box."""
+    assert not trials.end_for_scene_reset()  # nothing under way: nothing to end
+    trials.start(time_limit_s=30.0)
+    _tick_until(studio, lambda: trials.status().phase == "running")
+    original, studio.console.trials = studio.console.trials, trials
+    try:
+        studio.console._reset_scene()  # what the button does
+    finally:
+        studio.console.trials = original
+    _tick_until(studio, lambda: trials.status().phase == "done")
+    (row,) = trials.scoreboard()
+    assert (row.result.outcome, row.result.reason) == ("gave_up", "the scene was reset during the trial")
+
+
 def test_give_up_before_the_start_cancels_it(studio: Studio, trials: LiveTrials) -> None:
     trials.start()
     trials.give_up()

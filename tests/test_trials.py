@@ -86,7 +86,8 @@ def test_a_scripted_pick_and_place_is_a_success_with_metrics(world):
     assert names[:2] == ["reset", "running"] and names[-1] == "outcome" and "grasp" in names
     row = result.to_row()
     assert row["outcome"] == "success" and row["retargeter"] == "scripted"
-    assert {"time_s", "path_length_m", "min_box_distance_m", "velocity_clamps"} <= set(row)
+    assert {"time_s", "path_length_m", "min_box_distance_m", "velocity_clamps", "approach_tilt_deg"} <= set(row)
+    assert m.approach_tilt_deg is not None and m.approach_tilt_deg < 8.0  # the scripted pick comes down upright
     json.dumps(row)  # flat and serializable
 
 
@@ -262,18 +263,32 @@ def test_plan_randomizes_each_session_and_pairs_seeds_across_retargeters():
         plan_trials(["a"], OPERATORS, 0)
 
 
-def _fake_run(name: str, op_index: int, k: int, outcome: str, time_s: float) -> TrialRun:
+def _fake_run(
+    name: str,
+    op_index: int,
+    k: int,
+    outcome: str,
+    time_s: float,
+    metrics: TrialMetrics | None = None,
+    phase: str = "done",
+) -> TrialRun:
     spec = TrialSpec(name, OPERATORS[op_index], k, seed=k)
-    result = TrialResult(outcome, "test", time_s, TrialMetrics(), name, OPERATORS[op_index].name, k, k, (0.7, -0.3))  # type: ignore[arg-type]
-    return TrialRun(spec, result, sim_s=time_s, wall_s=1.0, operator_phase="done", clutch_cycles=0)
+    metrics = metrics or TrialMetrics()
+    result = TrialResult(outcome, "test", time_s, metrics, name, OPERATORS[op_index].name, k, k, (0.7, -0.3))  # type: ignore[arg-type]
+    return TrialRun(spec, result, sim_s=time_s, wall_s=1.0, operator_phase=phase, clutch_cycles=0)
 
 
 def test_wilson_interval_and_the_summary_keys():
     assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == 1.0
     low, high = wilson_interval(6, 10)
     assert low == pytest.approx(0.3127, abs=1e-3) and high == pytest.approx(0.8318, abs=1e-3)
-    runs = [_fake_run("deep", 0, 0, "success", 40.0), _fake_run("deep", 1, 0, "success", 44.0)]
-    runs += [_fake_run("deep", 0, 1, "timeout", 60.0), _fake_run("constant", 0, 0, "gave_up", 20.0)]
+    held = TrialMetrics(grasps=1, time_to_first_grasp_s=10.0, min_box_distance_m=0.01, approach_tilt_deg=4.0)
+    runs = [_fake_run("deep", 0, 0, "success", 40.0, held), _fake_run("deep", 1, 0, "success", 44.0, held)]
+    far = TrialMetrics(min_box_distance_m=0.2)
+    runs += [
+        _fake_run("deep", 0, 1, "timeout", 60.0, far, "descend"),
+        _fake_run("constant", 0, 0, "gave_up", 20.0, far, "reach"),
+    ]
     summary = summarize(runs)
     deep = summary["deep"]
     assert deep["n_trials"] == 3 and deep["success_rate"] == pytest.approx(2 / 3)
@@ -281,6 +296,12 @@ def test_wilson_interval_and_the_summary_keys():
     assert deep["n_timeout"] == 1 and summary["constant"]["mean_time_s"] is None
     markdown = table_iv_markdown(runs)
     assert "| deep | 67 |" in markdown and "| 80 | 41 |" in markdown and "SIMULATED" in markdown
+    # the metrics that explain it: where failures stood, how close and how tilted the gripper came
+    assert deep["n_failed_in_phase_descend"] == 1 and summary["constant"]["n_failed_in_phase_reach"] == 1
+    assert deep["n_with_a_grasp"] == 2 and deep["median_time_to_first_grasp_s"] == pytest.approx(10.0)
+    assert deep["median_min_box_distance_m"] == pytest.approx(0.01) and deep["mean_approach_tilt_deg"] == 4.0
+    assert summary["constant"]["mean_approach_tilt_deg"] is None
+    assert "| deep | descend 1 | 1.0 | 4 | 2 / 3 | 10.0 |" in markdown
 
 
 def test_trial_command_parses_comma_lists_and_rejects_bad_settings():
@@ -347,19 +368,20 @@ def test_the_ik_baseline_completes_trials():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    reason="measured, not assumed: with operators who turn the gripper upright, the trainer's mapping now "
-    "succeeds (5/10 at 30 s mean, ik,trainer,constant x 2 operators x 5) but is slower than the clutched ik "
-    "baseline (4/10 at 17 s): its mirror map turns the gripper only partly with the hand (orientation weight "
-    "0.3), so the operators spend 10-30 s turning the hand to its 57 deg limit before the first grasp (ik: 6-13 s)",
-    strict=False,
-)
-def test_the_trainers_own_mapping_is_the_fastest():
-    runs = run_trials(plan_trials(["trainer", "ik"], OPERATORS, 2, seed=0), "process", workers=2)
-    wins = [r for r in runs if r.result.success]
-    times = {n: [r.result.time_s for r in wins if r.spec.retargeter == n] for n in ("trainer", "ik")}
-    assert times["trainer"], "the trainer's mapping never completed a trial"
-    assert not times["ik"] or np.mean(times["trainer"]) < np.mean(times["ik"])
+def test_the_trainers_own_mapping_beats_the_learned_absolute_maps():
+    """The runner measures, it does not decide: the exact correspondence must come out ahead of the models
+    that learned it from noisy demonstrations (the shipped defaults; svr-rbf is left out here because it is
+    fitted on first use). The clutched ``ik`` baseline is not in this comparison: it is a different interface
+    (relative motion, the gripper's orientation kept), and it is faster; the trials' note says why."""
+    runs = run_trials(plan_trials(["trainer", "linear", "deep"], OPERATORS, 2, seed=0), "process", workers=2)
+    wins = {
+        n: [r.result.time_s for r in runs if r.spec.retargeter == n and r.result.success]
+        for n in ("trainer", "linear", "deep")
+    }
+    assert wins["trainer"], [(r.result.outcome, r.result.reason) for r in runs if r.spec.retargeter == "trainer"]
+    for learned in ("linear", "deep"):
+        assert len(wins[learned]) <= len(wins["trainer"])
+        assert not wins[learned] or np.mean(wins["trainer"]) < np.mean(wins[learned])
 
 
 def test_write_outputs_is_json_clean(tmp_path: Path):

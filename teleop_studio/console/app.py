@@ -102,6 +102,7 @@ class Console:
             status.source if status else next(iter(sources)),
             status.retargeter if status else "ik",
         )
+        self.trials = trials
         self._wire(self.panels)
         self.trial_panel = (
             None if trials is None else TrialPanel(self.server, trials, scene, self.access.may_control, self._refuse)
@@ -111,6 +112,12 @@ class Console:
         self._thread = threading.Thread(target=self._redraw_forever, name="teleop-console", daemon=True)
         self._frames_sent = {"cloud": 0, "wrist": 0}
         self._recording_note = ""
+
+    def _reset_scene(self) -> None:
+        """A reset puts the box back at A: a trial under way cannot go on, so it ends first, with the reason."""
+        if self.trials is not None:
+            self.trials.end_for_scene_reset()
+        self.loop.request_scene_reset()
 
     @property
     def port(self) -> int:
@@ -147,7 +154,7 @@ class Console:
             self.loop.request_estop("e-stop pressed in the console")
 
         p.reset_estop.on_click(guarded(may, self._refuse, lambda e: self.loop.request_reset_estop()))
-        p.reset_scene.on_click(guarded(may, self._refuse, lambda e: self.loop.request_scene_reset()))
+        p.reset_scene.on_click(guarded(may, self._refuse, lambda e: self._reset_scene()))
         if self.recording is not None:
             p.record.disabled = False
             p.record.on_click(guarded(may, self._refuse, self._toggle_recording))

@@ -44,3 +44,16 @@ class EvaluateCorrespondenceCommand:
         from teleop_studio.evaluation._run import evaluate_correspondence
 
         evaluate_correspondence(self)
+
+
+@dataclass(frozen=True)
+class EvaluateCoverageCommand:
+    """How often the default synthetic demonstrations put the right gripper where the pick-and-place trial
+    happens (above A, at A, at B), and how high above the table it usually is; --out writes the JSON."""
+
+    out: Path | None = None
+
+    def run(self) -> None:
+        from teleop_studio.evaluation.coverage import evaluate_coverage
+
+        evaluate_coverage("right", self.out)

@@ -84,6 +84,9 @@ class TrialCommand:
             if bar is not None:
                 bar.close()
         wall_s = time.perf_counter() - start
+        runs = sorted(  # the table in the order asked for; each row keeps its place in the session (order_index)
+            runs, key=lambda r: (self.retargeters.index(r.spec.retargeter), r.spec.operator.index, r.spec.trial_index)
+        )
         config = {k: str(v) if isinstance(v, Path) else v for k, v in asdict(self).items()}
         config["operator_names"] = [op.name for op in operators]
         print(write_outputs(self.out, runs, config, wall_s))

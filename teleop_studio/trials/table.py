@@ -23,6 +23,15 @@ SEED_TABLE_IV: dict[str, tuple[float, float]] = {  # retargeter -> (success rate
     "svr-rbf": (70.0, 50.0),
     "deep": (80.0, 41.0),
 }
+# What the rows that are not the seed's models are, printed under the table when present.
+ROW_NOTES: dict[str, str] = {
+    "constant": "always proposes Baxter's neutral pose: nothing the operator does moves the arm (must be 0 %)",
+    "trainer": "the synthetic trainer's own mapping, exact, for the operator's body: the perfect correspondence "
+    "the models learn",
+    "ik": "clutched Cartesian IK, not a correspondence model: a different interface (the hand's motion and turn "
+    "since the deadman was pressed move and turn the gripper by the same amounts; the arm's posture does not "
+    "matter)",
+}
 SYNTHETIC_NOTE = (
     "SIMULATED operators (teleop_studio.trials.simulated_operator) on models trained on SYNTHETIC "
     "demonstrations (teleop_studio.data.synthetic_correspondence); not the seed's people or data"
@@ -82,14 +91,28 @@ def summarize(runs: Sequence[TrialRun]) -> dict[str, dict[str, float | int | Non
             ("mean_min_box_distance_m", [r.result.metrics.min_box_distance_m for r in mine]),
             ("mean_velocity_clamps", [float(r.result.metrics.velocity_clamps) for r in mine]),
             ("mean_joint_limit_clamps", [float(r.result.metrics.joint_limit_clamps) for r in mine]),
+            ("mean_approach_tilt_deg", _known([r.result.metrics.approach_tilt_deg for r in mine])),
         ):
             finite = [v for v in values if math.isfinite(v)]
             row[key] = float(np.mean(finite)) if finite else None
+        for key, values in (
+            ("median_min_box_distance_m", [r.result.metrics.min_box_distance_m for r in mine]),
+            ("median_time_to_first_grasp_s", _known([r.result.metrics.time_to_first_grasp_s for r in mine])),
+        ):
+            finite = [v for v in values if math.isfinite(v)]
+            row[key] = float(np.median(finite)) if finite else None
+        row["n_with_a_grasp"] = sum(r.result.metrics.grasps > 0 for r in mine)
+        failed_in = Counter(r.operator_phase for r in mine if not r.result.success)
+        row.update({f"n_failed_in_phase_{phase}": n for phase, n in sorted(failed_in.items())})
         for operator in dict.fromkeys(r.spec.operator.name for r in mine):
             theirs = [r for r in mine if r.spec.operator.name == operator]
             row[f"success_rate_{operator}"] = sum(r.result.success for r in theirs) / len(theirs)
         summary[name] = row
     return summary
+
+
+def _known(values: Sequence[float | None]) -> list[float]:
+    return [v for v in values if v is not None]
 
 
 def results_document(runs: Sequence[TrialRun], config: dict[str, object], wall_s: float) -> dict[str, object]:
@@ -141,7 +164,40 @@ def table_iv_markdown(runs: Sequence[TrialRun]) -> str:
             f"| {name} | {100 * rate:.0f} | {100 * low:.0f}-{100 * high:.0f} | {time_cell} | {row['n_trials']} | "
             f"{outcomes} | {'-' if seed is None else f'{seed[0]:.0f}'} | {'-' if seed is None else f'{seed[1]:.0f}'} |"
         )
+    notes = [f"- `{name}`: {ROW_NOTES[name]}." for name in summary if name in ROW_NOTES]
+    lines += ["", *notes] if notes else []
+    lines += ["", *why_markdown(summary)]
     return "\n".join(lines) + "\n"
+
+
+def why_markdown(summary: dict[str, dict[str, float | int | None]]) -> list[str]:
+    """The per-trial metrics that explain the ordering: where failed trials stood, how close the gripper got,
+    how tilted it was near the box, when it first held the box."""
+    lines = [
+        "## Why: the per-trial metrics",
+        "",
+        "Failed trials by the step of the task the operator was in when it ended; closest approach of the gripper "
+        "tip to the box centre (median over trials); gripper tilt from pointing straight down while within "
+        "6 cm of the box (mean over trials that came that close); time to the first grasp (median over trials "
+        "with one); joint steps the safety gate shortened to the velocity limit (mean per trial).",
+        "",
+        "| Model | Failed in (operator's step) | Closest approach (cm) | Tilt near the box (deg) | "
+        "Trials with a grasp | First grasp (s) | Velocity clamps |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, row in summary.items():
+        failed = ", ".join(
+            f"{key.removeprefix('n_failed_in_phase_')} {row[key]}"
+            for key in row
+            if key.startswith("n_failed_in_phase_")
+        )
+        closest = row["median_min_box_distance_m"]
+        lines.append(
+            f"| {name} | {failed or '-'} | {'-' if closest is None else f'{100 * closest:.1f}'} | "
+            f"{_fmt(row['mean_approach_tilt_deg'], '.0f')} | {row['n_with_a_grasp']} / {row['n_trials']} | "
+            f"{_fmt(row['median_time_to_first_grasp_s'], '.1f')} | {_fmt(row['mean_velocity_clamps'], '.0f')} |"
+        )
+    return lines
 
 
 def write_outputs(out: Path, runs: Sequence[TrialRun], config: dict[str, object], wall_s: float) -> str:

@@ -44,6 +44,7 @@ class LoopView(Protocol):
 
 
 TRIAL_OUTCOMES: tuple[TrialOutcome, ...] = ("success", "timeout", "dropped", "knocked_over", "estopped", "gave_up")
+APPROACH_RADIUS_M = 0.06  # tip to box centre: the fingers are around or just above the box
 
 
 class TrialError(TeleopError, ValueError):
@@ -92,6 +93,10 @@ class TrialMetrics:
     joint_limit_clamps: int = 0  # gate passes that pulled a joint back inside its limits (trial arm)
     velocity_clamps: int = 0  # gate passes that shortened a joint step to the velocity limit
     active_fraction: float = 0.0  # share of observed ticks the gate followed the operator
+    # Mean tilt of the gripper from pointing straight down while its tip was within APPROACH_RADIUS_M of the
+    # box and not holding it (None: it never came that close). The box is narrow and tall: a tilted gripper
+    # meets it with a finger, so this explains knock-overs.
+    approach_tilt_deg: float | None = None
 
 
 @dataclass(frozen=True)
@@ -142,6 +147,7 @@ class TrialResult:
             "joint_limit_clamps": m.joint_limit_clamps,
             "velocity_clamps": m.velocity_clamps,
             "active_fraction": round(m.active_fraction, 4),
+            "approach_tilt_deg": None if m.approach_tilt_deg is None else round(m.approach_tilt_deg, 2),
             "box_start_x_m": round(self.box_start_xy_m[0], 4),
             "box_start_y_m": round(self.box_start_xy_m[1], 4),
         }
@@ -294,6 +300,7 @@ class PickPlaceTrial:
         self._counters0: GateCounters | None = None
         self._ticks = 0
         self._active_ticks = 0
+        self._approach_tilt_sum_deg, self._approach_ticks = 0.0, 0
         self._pending: tuple[TrialOutcome, float, str] | None = None  # an outcome waiting for confirmation
         self._success_since: float | None = None
 
@@ -311,6 +318,10 @@ class PickPlaceTrial:
         box = self.world.scene.target_object
         assert box is not None and self.world.scene.target_zone is not None
         box_pos = self.world.object_pose(box)[0]
+        if not score.held and float(np.linalg.norm(tip - box_pos)) < APPROACH_RADIUS_M:
+            pointing = self.world.T_world_base[:3, :3] @ np.asarray(arm.T_base_ee)[:3, 2]  # the tool's z axis
+            self._approach_tilt_sum_deg += math.degrees(math.acos(float(np.clip(-pointing[2], -1.0, 1.0))))
+            self._approach_ticks += 1
         m = self._metrics
         path = m.path_length_m + (float(np.linalg.norm(tip - self._last_tip)) if self._last_tip is not None else 0.0)
         self._last_tip = tip
@@ -353,6 +364,7 @@ class PickPlaceTrial:
             joint_limit_clamps=clamps,
             velocity_clamps=vclamps,
             active_fraction=self._active_ticks / self._ticks if self._ticks else 0.0,
+            approach_tilt_deg=self._approach_tilt_sum_deg / self._approach_ticks if self._approach_ticks else None,
         )
 
     def _judge(self, now: float, loop_status: LoopStatus | None, score: PickPlaceStatus) -> None:
