@@ -8,6 +8,8 @@ Threading: the world belongs to the control loop's thread, so requests (``start`
 and carried out by :meth:`LiveTrials.on_tick`, which the loop calls after every tick. A start takes two
 ticks: the first queues the loop's own scene reset (so the safety gate forgets pre-reset targets and the
 retargeter re-anchors), the second, once that reset has run, places the box and starts the referee.
+Through the countdown the safety gate holds both arms (``hold_paused``): the trial starts from neutral
+whatever the operator does before the start signal, and a clutch anchors at the signal.
 Everything else (``status``, ``scoreboard``, ``give_up``) is safe from any thread, e.g. viser callbacks.
 """
 
@@ -97,6 +99,7 @@ class _Active:
     source_name: str
     events_forwarded: int = 0
     last: TrialStatus | None = None
+    paused: bool = False  # the gate holds the arms through the countdown
 
 
 class LiveTrials:
@@ -220,6 +223,9 @@ class LiveTrials:
         if active is None:
             return
         trial_status = self.trial.observe_loop(self.loop)
+        if active.paused and trial_status.phase != "countdown":  # the start signal (or the end): arms free
+            self.loop.request_resume()
+            active.paused = False
         if active.watch is not None:
             gave_up = active.watch.step(trial_status, self.loop.robot_state())
             if gave_up is not None and trial_status.phase != "done":
@@ -257,6 +263,9 @@ class LiveTrials:
         self.trial.start()
         source_name = request.watch.name if request.watch is not None else self.loop.source.name
         active = _Active(cfg.trial_index, cfg, request.watch, request.previous_source, source_name)
+        if cfg.countdown_s > 0:  # the seed's trial starts from neutral: nothing moves before the start signal
+            self.loop.request_pause("countdown: the arm waits at its start pose for the start signal")
+            active.paused = True
         with self._lock:
             self._request, self._active = None, active
             cancelled = request.cancelled  # give_up() between the check above and here

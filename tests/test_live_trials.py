@@ -41,6 +41,12 @@ def trials(studio: Studio) -> Iterator[LiveTrials]:
     studio.trials = original
 
 
+def _arm_status(studio: Studio) -> str:
+    status = studio.loop.status()
+    assert status is not None
+    return status.arms["right"].status
+
+
 def _tick_until(studio: Studio, done: Callable[[], bool], max_ticks: int = 600) -> None:
     for _ in range(max_ticks):
         studio.loop.tick()
@@ -60,7 +66,11 @@ def test_start_countdown_give_up_and_the_scoreboard_row(studio: Studio, trials: 
     status = trials.status()
     assert status.config is not None and status.config.time_limit_s == 30.0 and status.config.retargeter == "ik"
     assert status.box_start_xy_m is not None
+    studio.loop.tick()
+    assert _arm_status(studio) == "hold_paused"  # nothing moves before the start signal
     _tick_until(studio, lambda: trials.status().phase == "running")
+    studio.loop.tick()
+    assert _arm_status(studio) != "hold_paused" and not studio.loop.gate.paused
     assert trials.status().trial is not None and trials.status().trial.time_left_s <= 30.0  # type: ignore[union-attr]
 
     trials.give_up("changed my mind")

@@ -147,6 +147,18 @@ def test_estop_latches_until_reset(gate):
     assert admit_right(gate, frame(10, 10 * DT), 10 * DT).admitted
 
 
+def test_a_pause_holds_every_arm_until_resumed_and_is_not_an_estop(gate):
+    gate.pause("countdown")
+    for i in range(3):
+        v = admit_right(gate, frame(i, i * DT), i * DT)  # deadman held, a good sample: still held
+        assert v.status == "hold_paused" and v.reason == "countdown" and not v.admitted
+        d = gate.decide("right", v, arm_state(), i * DT, SPEC.upper_rad, True)
+        np.testing.assert_allclose(d.command.q_target_rad, SPEC.neutral_rad)
+    assert gate.paused and not gate.estopped
+    gate.resume()
+    assert admit_right(gate, frame(10, 10 * DT), 10 * DT).admitted
+
+
 def test_bad_config_is_refused():
     with pytest.raises(ValueError, match="stale_after_s"):
         GateConfig(stale_after_s=-1.0)

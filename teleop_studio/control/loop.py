@@ -141,6 +141,15 @@ class ControlLoop:
     def request_scene_reset(self) -> None:
         self._requests.put(self._reset_scene)
 
+    def request_pause(self, reason: str) -> None:
+        """Hold both arms whatever the operator does (see ``SafetyGate.pause``) from the next tick on."""
+        self._requests.put(lambda: self.gate.pause(reason))
+
+    def request_resume(self) -> None:
+        """End a pause; the retargeter starts afresh, so a clutch held through the pause anchors now instead
+        of jumping to the hand motion made while paused."""
+        self._requests.put(self._resume)
+
     def status(self) -> LoopStatus | None:
         with self._lock:
             return self._status
@@ -321,6 +330,11 @@ class ControlLoop:
     def _switch_retargeter(self, retargeter: Retargeter) -> None:
         self.retargeter = retargeter
         retargeter.reset()
+
+    def _resume(self) -> None:
+        if self.gate.paused:
+            self.gate.resume()
+            self.retargeter.reset()
 
     def _reset_scene(self) -> None:
         self.robot.reset()

@@ -28,7 +28,7 @@ from teleop_studio.geometry import quat_angle_between_rad
 from teleop_studio.robot.description import ARM_SIDES, ArmSide, ArmSpec, BaxterDescription, load_baxter
 from teleop_studio.types import ArmCommand, ArmState, ControllerInput, OperatorFrame, Pose
 
-GateStatus = Literal["active", "hold_deadman", "hold_stale", "hold_rejected", "hold_no_input", "estop"]
+GateStatus = Literal["active", "hold_deadman", "hold_stale", "hold_rejected", "hold_no_input", "hold_paused", "estop"]
 _TRACKED = ("head", "left", "right")
 
 
@@ -120,6 +120,7 @@ class SafetyGate:
         description = description or load_baxter()
         self.specs: dict[ArmSide, ArmSpec] = {side: description.arm(side) for side in ARM_SIDES}
         self._estop_reason: str | None = None
+        self._pause_reason: str | None = None
         self._last_frame: OperatorFrame | None = None
         self._last_sample_problems: dict[str, str | None] = {}
         self._previous_poses: dict[str, Pose] = {}
@@ -147,6 +148,19 @@ class SafetyGate:
     def estopped(self) -> bool:
         return self._estop_reason is not None
 
+    # -- pause ------------------------------------------------------------------------------------------------
+    def pause(self, reason: str) -> None:
+        """Hold every arm, whatever the operator does, until :meth:`resume` (e.g. a trial's countdown: the arm
+        waits at its start pose for the start signal). Unlike the e-stop it is not latched for a person."""
+        self._pause_reason = reason
+
+    def resume(self) -> None:
+        self._pause_reason = None
+
+    @property
+    def paused(self) -> bool:
+        return self._pause_reason is not None
+
     def counters(self, side: ArmSide) -> GateCounters:
         return self._counters[side]
 
@@ -171,6 +185,8 @@ class SafetyGate:
             return {
                 s: InputVerdict("estop", f"e-stop latched ({self._estop_reason}); reset to resume") for s in ARM_SIDES
             }
+        if self._pause_reason is not None:
+            return {s: InputVerdict("hold_paused", self._pause_reason) for s in ARM_SIDES}
         if frame is None:
             return {s: InputVerdict("hold_no_input", "no operator input yet") for s in ARM_SIDES}
         problems = self._sample_problems(frame)
