@@ -219,6 +219,26 @@ def test_turning_the_gripper_upright_counts_as_progress_and_gates_the_descent():
     assert policy.phase in ("descend", "close")
 
 
+def test_the_box_is_let_go_only_once_it_is_seen_resting():
+    geometry = TaskGeometry(0.0, 0.03, (0.7, 0.0), (0.06, 0.06))
+    policy = TaskPolicy(geometry)
+    policy._go("lower", 0.0)  # carried over zone B and lowered: the box just above the table
+    down = np.array([0.7, 0.0, 0.03 + 0.004])
+    dt = 1 / 120
+    for i in range(120):  # one second down but bouncing 6 mm between looks: still moving, keep holding
+        box = down + np.array([0.0, 0.0, 0.006 * (i % 2)])
+        intent = policy.decide(i * dt, Percept(i * dt, box + [0.0, 0.0, 0.02], box))
+        assert intent.phase == "lower" and intent.trigger == 1.0
+    t0 = 120 * dt
+    released_at = None
+    for i in range(120):  # then resting: let go after ~0.25 s of seeing it still
+        t = t0 + i * dt
+        if policy.decide(t, Percept(t, down + [0.0, 0.0, 0.02], down)).phase == "release":
+            released_at = t
+            break
+    assert released_at is not None and 0.24 <= released_at - t0 <= 0.3
+
+
 def test_hand_strokes_are_minimum_jerk_and_a_clutch_cycle_releases_the_deadman():
     op = OPERATORS[1]
     body = OperatorBody(op.body, op.habit, draw_tracks(np.random.default_rng(1), op.habit, 5.0, 120.0, 0.3))
@@ -329,6 +349,14 @@ def test_a_short_recorded_trial_goes_through_the_whole_pipeline(tmp_path: Path):
         frames = reader.operator_frames()
         assert len(frames) >= 100 and frames[0].right is not None
         assert reader.metadata().retargeter == "ik"
+
+
+def test_a_trial_depends_only_on_its_spec_not_on_what_ran_before():
+    """Repeated in one process (as a pool worker does), a trial must come out the same: with one world reset
+    between trials this deep-model trial alternated between a timeout and a knock-over."""
+    spec = TrialSpec("deep", OPERATORS[1], 3, seed=263159158, time_limit_s=8.0)
+    rows = [run_trial(spec).result.to_row() for _ in range(3)]
+    assert rows[0] == rows[1] == rows[2]
 
 
 def test_the_cli_writes_results_and_table_iv(tmp_path: Path):

@@ -7,10 +7,10 @@ watched point there are :mod:`teleop_studio.trials.hand_motion`'s job.
 
 The plan: reach above the box, turn the gripper upright (the box is narrow and tall: a tilted gripper meets
 it with a finger and tips it), descend around it (lining up again before going lower when off to one side),
-close, lift and check the box comes along (a miss:
-open, back off, re-approach), carry it over zone B, lower it to the table, open, retreat. The person gives
-up after too many misses or when nothing they do brings the watched point closer, or the gripper more
-upright, for ``patience_s``; when turning the hand stops helping (``turn_settle_s``) they go on with the
+close, lift and check the box comes along (a miss: open, back off, re-approach), carry it over zone B, lower
+it to the table, wait until it is seen resting there, open, retreat. The person gives up after too many
+misses or when nothing they do brings the watched point closer, or the gripper more upright, for
+``patience_s``; when turning the hand stops helping (``turn_settle_s``) they go on with the
 gripper as it is.
 Positions are in the world frame (the robot's axes; the operator sees the robot in VR from behind).
 """
@@ -31,6 +31,7 @@ Watched = Literal["tip", "box"]
 # has been touched.
 _PUSHED_M, _TIPPING_DEG = 0.008, 8.0
 _STANDING_DEG = 5.0  # a box leaning less than this stands when let go (it tips past ~22 degrees)
+_RESTING_M = 0.004  # a box seen to move less than this (about twice a look's misjudgement) is resting
 _PHASES = ("reach", "descend", "close", "lift", "carry", "lower", "release", "retreat", "done", "backoff")
 
 
@@ -75,6 +76,10 @@ class PolicyStyle:
     pre_place_m: float = 0.025  # box bottom above the table before the last, slow centimetres
     release_height_m: float = 0.003  # box bottom above the table they aim for before opening (just touching)
     release_wait_s: float = 0.4
+    # Before opening, the box must be seen resting: down and within _RESTING_M of where it was, this long (a
+    # person does not let go of a tall box that is still moving; dropped from a centimetre with some sideways
+    # speed it falls over).
+    resting_before_release_s: float = 0.25
     max_attempts: int = 6
     patience_s: float = 20.0
     upright_tolerance_deg: float = 8.0  # gripper orientation error they accept before going down
@@ -102,6 +107,7 @@ class _Memory:
     anchor_m: np.ndarray | None = None  # phase-specific: where the box was when descending, the tip at close
     best_error_m: float = np.inf
     best_at_s: float = 0.0
+    resting_since_s: float = 0.0  # lowering: when the box was first seen resting where it is now (anchor_m)
 
 
 class TaskPolicy:
@@ -204,9 +210,11 @@ class TaskPolicy:
             # A tall box let go while it leans falls over: first turn it upright (or make do, as above).
             upright = seen.box_tilt_deg < _STANDING_DEG or now - self._turn_improved_at_s > s.turn_settle_s
             down = height < s.release_height_m + 0.004 and inside and upright
-            if down and m.anchor_m is not None:  # seen down on two looks in a row: let go
+            resting = down and m.anchor_m is not None and float(np.linalg.norm(seen.box_m - m.anchor_m)) < _RESTING_M
+            if resting and now - m.resting_since_s >= s.resting_before_release_s:  # seen resting long enough
                 return self._go("release", now)
-            self._m = replace(m, anchor_m=seen.box_m.copy() if down else None)
+            if not resting:  # (re)start the wait from this look
+                self._m = replace(m, anchor_m=seen.box_m.copy() if down else None, resting_since_s=now)
             return Intent("lower", "box", place, 0.003, 1.0)
         if m.phase == "release":
             if now - m.since_s >= s.release_wait_s:

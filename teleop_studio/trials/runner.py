@@ -1,9 +1,12 @@
 """Run one headless trial: a simulated operator -> safety gate -> retargeter -> simulated Baxter, refereed.
 
 Faster than real time: the control loop ticks on a simulated clock (120 Hz, two 240 Hz physics steps per
-tick) as fast as the CPU allows, with no sensors rendered. One pybullet world per process is built once
-and reset per trial; :func:`run_trial` is a plain function of a picklable :class:`TrialSpec`, so a process
-pool or Ray can run it anywhere (see :mod:`teleop_studio.trials.schedule`).
+tick) as fast as the CPU allows, with no sensors rendered. Every trial builds its own pybullet world (~1 s):
+a world reset between trials, even with pybullet's saveState/restoreState, kept enough of the previous
+trial that the same trial could end differently (measured: a deep-model trial alternated between two
+outcomes when repeated in one process), so a result depended on what its worker ran before.
+:func:`run_trial` is a plain function of a picklable :class:`TrialSpec`, so a process pool or Ray can run
+it anywhere (see :mod:`teleop_studio.trials.schedule`).
 """
 
 from __future__ import annotations
@@ -79,14 +82,8 @@ class _SimClock:
         return self.t_s
 
 
-_WORLD: SimWorld | None = None  # one per process: building it costs ~1.5 s, a reset a few ms
-
-
-def _world() -> SimWorld:
-    global _WORLD
-    if _WORLD is None:
-        _WORLD = SimWorld("pick_and_place")
-    return _WORLD
+def _fresh_world() -> SimWorld:
+    return SimWorld("pick_and_place")
 
 
 def build_retargeter(name: str, operator: OperatorProfile) -> Retargeter:
@@ -119,7 +116,7 @@ def task_geometry(world: SimWorld, arm: ArmSide = "right") -> TaskGeometry:
 def run_trial(spec: TrialSpec) -> TrialRun:
     """Run one trial to its outcome in this process and return the verdict (the runner measures, it never judges)."""
     wall0 = time.perf_counter()
-    world = _world()
+    world = _fresh_world()
     arm: ArmSide = "right"
     trial = PickPlaceTrial(
         world,
@@ -174,6 +171,7 @@ def run_trial(spec: TrialSpec) -> TrialRun:
     finally:
         if recorder is not None:
             recorder.close(clock(), trial)
+        world.close()
     return TrialRun(
         spec=spec,
         result=result,
