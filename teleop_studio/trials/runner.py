@@ -82,10 +82,6 @@ class _SimClock:
         return self.t_s
 
 
-def _fresh_world() -> SimWorld:
-    return SimWorld("pick_and_place")
-
-
 def build_retargeter(name: str, operator: OperatorProfile) -> Retargeter:
     """The references by name (they need the operator's body), every other name from the registry."""
     if name == "constant":
@@ -116,7 +112,7 @@ def task_geometry(world: SimWorld, arm: ArmSide = "right") -> TaskGeometry:
 def run_trial(spec: TrialSpec) -> TrialRun:
     """Run one trial to its outcome in this process and return the verdict (the runner measures, it never judges)."""
     wall0 = time.perf_counter()
-    world = _fresh_world()
+    world = SimWorld("pick_and_place")  # a fresh one per trial: see the module docstring
     arm: ArmSide = "right"
     trial = PickPlaceTrial(
         world,
